@@ -15,6 +15,9 @@
 //! | [`wavelet`] | `rhvm-wavelet` | `wavelet` |
 //! | [`rades`] | `rhvm-rades` | `rades` |
 //! | [`mser`] | `rhvm-mser` | `mser` |
+//! | [`calib`] | `rhvm-calib` | `calib` |
+//! | [`arcs`] | `rhvm-arcs` | `arcs` |
+//! | [`station`] | `rhvm-station` | `station` |
 //!
 //! Depend on a single crate (say `rhvm-horizon`) when that is all you need.
 //!
@@ -72,6 +75,21 @@ pub use rhvm_rades as rades;
 /// tracking through time (thermal blow extraction, thesis chapter 6).
 #[cfg(feature = "mser")]
 pub use rhvm_mser as mser;
+
+/// Camera calibration, camera–IMU alignment in space and time, online
+/// calibration from the horizon, and Allan variance.
+#[cfg(feature = "calib")]
+pub use rhvm_calib as calib;
+
+/// ARCS: whale-blow recognition in thermal video (events, descriptors,
+/// imbalanced-data cleaning, SVM, ROC, online detector).
+#[cfg(feature = "arcs")]
+pub use rhvm_arcs as arcs;
+
+/// The remote monitoring station: video and metadata to a browser over a
+/// low-bandwidth link, control channel, evidence and access control.
+#[cfg(feature = "station")]
+pub use rhvm_station as station;
 
 /// The README's code blocks, compiled and run as doc tests.
 #[cfg(all(doctest, feature = "horizon", feature = "sim"))]
