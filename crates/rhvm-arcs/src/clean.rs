@@ -1,0 +1,225 @@
+//! Imbalanced-data cleaning (thesis §6.2.2): Tomek links (He & Garcia 2009),
+//! KNN informed undersampling (Zhang & Mani 2003, NearMiss-1 with a skip),
+//! and the Tomek-link feature ranking (Fig. 6.10).
+//!
+//! All functions work on a precomputed row-major `n × n` matrix of squared
+//! distances (see [`crate::svm::sq_distance_matrix`]), so one matrix serves
+//! the cleaning, the undersampling and the SVM kernels.
+//!
+//! A **Tomek link** is a pair `(a, b)` of opposite classes that are each
+//! other's nearest neighbour (ties broken by the lower index). Cleaning
+//! removes the majority-class member of every link, recomputes the nearest
+//! neighbours of the survivors and repeats until no link remains.
+
+use crate::svm::sq_distance_matrix;
+use crate::{ArcsError, Result};
+use serde::{Deserialize, Serialize};
+
+/// Nearest alive neighbour of `i` (not `i` itself), lowest index on ties.
+fn nearest(d: &[f32], n: usize, i: usize, alive: &[bool]) -> Option<usize> {
+    let row = &d[i * n..(i + 1) * n];
+    let mut best = f32::INFINITY;
+    let mut idx = None;
+    for (j, (&v, &a)) in row.iter().zip(alive).enumerate() {
+        if a && j != i && v < best {
+            best = v;
+            idx = Some(j);
+        }
+    }
+    idx
+}
+
+/// The Tomek links among the alive samples, as `(a, b)` with `a < b`,
+/// sorted. `d` is the `n × n` squared-distance matrix.
+///
+/// # Panics
+/// If `d.len() != n * n` or the slices are shorter than `n` (programmer error).
+#[must_use]
+pub fn tomek_links(d: &[f32], n: usize, labels: &[bool], alive: &[bool]) -> Vec<(usize, usize)> {
+    assert_eq!(d.len(), n * n, "distance matrix must be n × n");
+    let nn: Vec<Option<usize>> = (0..n)
+        .map(|i| if alive[i] { nearest(d, n, i, alive) } else { None })
+        .collect();
+    links_from_nn(&nn, labels)
+}
+
+fn links_from_nn(nn: &[Option<usize>], labels: &[bool]) -> Vec<(usize, usize)> {
+    let mut out = Vec::new();
+    for (a, &b) in nn.iter().enumerate() {
+        if let Some(b) = b
+            && a < b
+            && nn[b] == Some(a)
+            && labels[a] != labels[b]
+        {
+            out.push((a, b));
+        }
+    }
+    out
+}
+
+/// The result of iterated Tomek-link cleaning.
+#[derive(Debug, Clone, PartialEq, Eq, Serialize, Deserialize)]
+pub struct TomekCleaning {
+    /// Samples kept (`true`) after cleaning.
+    pub alive: Vec<bool>,
+    /// Indices removed, in removal order.
+    pub removed: Vec<usize>,
+    /// Links found in each round (the last round found none).
+    pub links_per_round: Vec<usize>,
+}
+
+/// Removes the majority-class member of every Tomek link, repeatedly, until
+/// none remain. The majority class is the one with more samples among the
+/// alive ones at the start (negatives, for ARCS). Only nearest neighbours
+/// invalidated by a removal are recomputed.
+///
+/// # Panics
+/// If `d.len() != n * n` or `labels.len() != n` (programmer error).
+#[must_use]
+pub fn tomek_clean(d: &[f32], n: usize, labels: &[bool]) -> TomekCleaning {
+    assert_eq!(d.len(), n * n, "distance matrix must be n × n");
+    assert_eq!(labels.len(), n, "one label per sample");
+    let mut alive = vec![true; n];
+    let pos = labels.iter().filter(|&&l| l).count();
+    let majority = pos * 2 > n; // true: positives are the majority
+    let mut nn: Vec<Option<usize>> = (0..n).map(|i| nearest(d, n, i, &alive)).collect();
+    let mut removed = Vec::new();
+    let mut links_per_round = Vec::new();
+    loop {
+        let links = links_from_nn(&nn, labels);
+        links_per_round.push(links.len());
+        if links.is_empty() {
+            break;
+        }
+        for (a, b) in links {
+            let r = if labels[a] == majority { a } else { b };
+            alive[r] = false;
+            nn[r] = None;
+            removed.push(r);
+        }
+        for i in 0..n {
+            if alive[i]
+                && let Some(j) = nn[i]
+                && !alive[j]
+            {
+                nn[i] = nearest(d, n, i, &alive);
+            }
+        }
+    }
+    TomekCleaning {
+        alive,
+        removed,
+        links_per_round,
+    }
+}
+
+/// KNN informed undersampling of the negatives: each alive negative is
+/// scored by its mean squared distance to its `k` nearest positives
+/// (NearMiss-1); negatives are sorted by that score (nearest first), the
+/// first `skip` are passed over and the next `take` are returned (sorted by
+/// index). If fewer than `skip + take` negatives are alive, the skip is
+/// reduced so that `take` are still returned when possible.
+///
+/// # Panics
+/// If `d.len() != n * n` or the slices are shorter than `n` (programmer error).
+#[must_use]
+pub fn knn_undersample(
+    d: &[f32],
+    n: usize,
+    labels: &[bool],
+    alive: &[bool],
+    k: usize,
+    skip: usize,
+    take: usize,
+) -> Vec<usize> {
+    assert_eq!(d.len(), n * n, "distance matrix must be n × n");
+    let positives: Vec<usize> = (0..n).filter(|&i| alive[i] && labels[i]).collect();
+    let k = k.clamp(1, positives.len().max(1));
+    let mut scored: Vec<(f32, usize)> = Vec::new();
+    let mut buf: Vec<f32> = Vec::with_capacity(positives.len());
+    for i in (0..n).filter(|&i| alive[i] && !labels[i]) {
+        let row = &d[i * n..(i + 1) * n];
+        buf.clear();
+        buf.extend(positives.iter().map(|&p| row[p]));
+        let kk = k.min(buf.len());
+        let score = if kk == 0 {
+            0.0
+        } else {
+            if kk < buf.len() {
+                buf.select_nth_unstable_by(kk - 1, f32::total_cmp);
+            }
+            buf[..kk].iter().sum::<f32>() / kk as f32
+        };
+        scored.push((score, i));
+    }
+    scored.sort_by(|a, b| a.0.total_cmp(&b.0).then(a.1.cmp(&b.1)));
+    let avail = scored.len();
+    let take = take.min(avail);
+    let skip = skip.min(avail - take);
+    let mut out: Vec<usize> = scored[skip..skip + take].iter().map(|s| s.1).collect();
+    out.sort_unstable();
+    out
+}
+
+/// Tomek links counted in one feature's subspace (Fig. 6.10).
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+pub struct FeatureRank {
+    /// Feature name (`"All features"` for the whole descriptor).
+    pub name: String,
+    /// Number of Tomek links in that subspace (fewer = more discriminative).
+    pub links: f64,
+}
+
+/// Name of the whole-descriptor entry of the ranking.
+pub const ALL_FEATURES: &str = "All features";
+
+/// Ranks features by the number of Tomek links in each feature's own
+/// subspace (its `frames` consecutive columns of the row-major scaled
+/// matrix `z`), plus the whole descriptor ([`ALL_FEATURES`]); sorted by
+/// fewest links first (ties by name order of appearance).
+///
+/// # Errors
+/// [`ArcsError::InvalidParameter`] if `names` does not divide the columns.
+pub fn tomek_ranking_scaled(
+    z: &[f32],
+    n_columns: usize,
+    labels: &[bool],
+    names: &[String],
+) -> Result<Vec<FeatureRank>> {
+    if names.is_empty() || n_columns == 0 || n_columns % names.len() != 0 {
+        return Err(ArcsError::InvalidParameter {
+            name: "feature_names",
+            reason: format!("{} names do not divide {n_columns} columns", names.len()),
+        });
+    }
+    let n = labels.len();
+    if z.len() != n * n_columns {
+        return Err(ArcsError::DimensionMismatch {
+            expected: n * n_columns,
+            found: z.len(),
+        });
+    }
+    let w = n_columns / names.len();
+    let alive = vec![true; n];
+    let mut out = Vec::with_capacity(names.len() + 1);
+    let d = sq_distance_matrix(z, n_columns);
+    out.push(FeatureRank {
+        name: ALL_FEATURES.into(),
+        links: tomek_links(&d, n, labels, &alive).len() as f64,
+    });
+    drop(d);
+    let mut sub = vec![0.0f32; n * w];
+    for (g, name) in names.iter().enumerate() {
+        for (r, dst) in sub.chunks_exact_mut(w).enumerate() {
+            let o = r * n_columns + g * w;
+            dst.copy_from_slice(&z[o..o + w]);
+        }
+        let d = sq_distance_matrix(&sub, w);
+        out.push(FeatureRank {
+            name: name.clone(),
+            links: tomek_links(&d, n, labels, &alive).len() as f64,
+        });
+    }
+    out.sort_by(|a, b| a.links.total_cmp(&b.links));
+    Ok(out)
+}
