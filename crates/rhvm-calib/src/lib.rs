@@ -5,9 +5,17 @@
 //! rectification, Horn's camera–IMU rotation, temporal alignment, online
 //! calibration from the horizon and the IMU, and Allan variance.
 
+pub mod allan;
+pub mod blob;
 mod error;
+pub mod grid;
+pub mod homography;
+pub mod horn;
+pub mod lm;
+pub mod temporal;
+pub mod zhang;
 
-pub use error::CalibError;
+pub use error::{CalibError, GridFailure};
 
 /// Convenient result alias for this crate.
 pub type Result<T, E = CalibError> = std::result::Result<T, E>;
