@@ -617,7 +617,7 @@ mod tests {
             seq: None,
         };
         assert!(matches!(
-            estimate_delays(&[one.clone()], &TemporalParams::default()),
+            estimate_delays(std::slice::from_ref(&one), &TemporalParams::default()),
             Err(CalibError::TooFewSamples { .. })
         ));
         let mut nan = camera_stream(0.0, false, 4.0);
