@@ -12,6 +12,7 @@ pub mod grid;
 pub mod homography;
 pub mod horn;
 pub mod lm;
+pub mod online;
 pub mod temporal;
 pub mod zhang;
 
