@@ -46,6 +46,11 @@
 //! ```
 
 pub mod clean;
+pub mod dataset;
+pub mod descriptor;
+pub mod detector;
+pub mod events;
+pub mod labels;
 mod error;
 pub mod model;
 pub mod roc;
