@@ -8,12 +8,15 @@
 pub mod allan;
 pub mod blob;
 mod error;
+pub mod fov;
 pub mod grid;
 pub mod homography;
 pub mod horn;
 pub mod lm;
 pub mod online;
+pub mod stereo;
 pub mod temporal;
+pub mod undistort;
 pub mod zhang;
 
 pub use error::{CalibError, GridFailure};
