@@ -1,7 +1,7 @@
 //! Maximally stable extremal regions on a component tree.
 
 use crate::error::{MserError, check_range};
-use crate::tree::{ComponentTree, NodeId, Pixel, Polarity, RegionFeatures};
+use crate::tree::{ComponentTree, NodeId, Pixel, Polarity, Rect, RegionFeatures};
 use image::{ImageBuffer, Luma};
 use serde::{Deserialize, Serialize};
 
@@ -173,11 +173,24 @@ impl Mser {
                 Polarity::Bright => &mut self.bright,
                 Polarity::Dark => &mut self.dark,
             };
-            tree.build(img, pol)?;
+            // the tree is built with areas only (all the tests need); the few
+            // kept regions get their moments from their pixels afterwards
+            tree.build_slice(
+                img.as_raw(),
+                img.width(),
+                img.height(),
+                Rect::new(0, 0, img.width(), img.height()),
+                pol,
+                false,
+            )?;
             tree.compute_variation(self.params.delta);
+            let first = out.len();
             select(tree, &self.params, &mut self.min_child, &mut self.desc_max, |n| {
-                out.push(MserRegion { polarity: pol, node: n, features: tree.features(n) });
+                out.push(MserRegion { polarity: pol, node: n, features: RegionFeatures::default() });
             });
+            for r in &mut out[first..] {
+                r.features = tree.features_scratch(r.node);
+            }
         }
         Ok(())
     }

@@ -171,19 +171,38 @@ impl NodeId {
 const NONE: u32 = u32::MAX;
 /// Flag of a flooded (or border) pixel in the padded key buffer.
 const VISITED: u32 = 1 << 31;
+/// Key of the padded border: visited, and above every level, so that the
+/// on-demand floods of a node's pixels stop at it with the level test alone.
+const BORDER: u32 = VISITED | (1 << 30);
 /// Largest image side (coordinates are kept as `u16`).
 pub const MAX_SIDE: u32 = 65535;
 /// Largest number of pixels (heap entries pack the pixel index with 3 bits).
 pub const MAX_PIXELS: u64 = 1 << 28;
 
-/// Accumulators and links of one node.
-#[derive(Debug, Clone, Copy, Default)]
-struct Acc {
+/// Area and links of one node: all the flood and the MSER tests need (16 bytes).
+#[derive(Debug, Clone, Copy)]
+struct Node {
     area: u32,
     /// Level in key space (`key = grey` for Dark, `MAX − grey` for Bright).
-    level: u16,
+    level: u32,
+    /// Parent node (`NONE` for the root and for open components).
+    parent: u32,
+    /// A pixel (padded index) of the node at its own level.
+    seed: u32,
+}
+
+impl Node {
+    #[inline]
+    fn fresh(level: u32, seed: u32) -> Self {
+        Self { area: 0, level, parent: NONE, seed }
+    }
+}
+
+/// Grey extremum, bounding box and first and second moments of one node.
+#[derive(Debug, Clone, Copy)]
+struct Moments {
     /// Smallest key in the component (its extremum: the brightest grey for Bright).
-    kext: u16,
+    kext: u32,
     x0: u16,
     y0: u16,
     x1: u16,
@@ -194,21 +213,32 @@ struct Acc {
     sxx: u64,
     sxy: u64,
     syy: u64,
-    /// Parent node (`NONE` for the root and for open components).
-    parent: u32,
-    /// A pixel (padded index) of the node at its own level.
-    seed: u32,
 }
 
-impl Acc {
+impl Moments {
     #[inline]
-    fn fresh(level: u16, seed: u32) -> Self {
-        Self { level, kext: level, x0: u16::MAX, y0: u16::MAX, parent: NONE, seed, ..Self::default() }
+    fn fresh(kext: u32) -> Self {
+        Self { kext, x0: u16::MAX, y0: u16::MAX, x1: 0, y1: 0, sk: 0, sx: 0, sy: 0, sxx: 0, sxy: 0, syy: 0 }
+    }
+
+    /// Adds one pixel of key `k` at `(x, y)` (the extremum is not updated).
+    #[inline]
+    fn add(&mut self, k: u32, x: u64, y: u64) {
+        self.sk += u64::from(k);
+        self.sx += x;
+        self.sy += y;
+        self.sxx += x * x;
+        self.sxy += x * y;
+        self.syy += y * y;
+        let (xs, ys) = (x as u16, y as u16);
+        self.x0 = self.x0.min(xs);
+        self.x1 = self.x1.max(xs);
+        self.y0 = self.y0.min(ys);
+        self.y1 = self.y1.max(ys);
     }
 
     #[inline]
     fn absorb(&mut self, o: &Self) {
-        self.area += o.area;
         self.kext = self.kext.min(o.kext);
         self.x0 = self.x0.min(o.x0);
         self.y0 = self.y0.min(o.y0);
@@ -272,8 +302,11 @@ pub struct ComponentTree {
     /// `MAX` of the pixel type, and the xor mask grey → key.
     pix_max: u32,
     key_mask: u32,
-    full: bool,
-    /// Padded keys, with [`VISITED`] set on the border and on flooded pixels.
+    /// Whether the build accumulated the moments of every node (`mom`).
+    moments: bool,
+    /// Padded size `(pw, ph)` the border of `keys` and `node_of` was written for.
+    layout: (usize, usize),
+    /// Padded keys, [`BORDER`] on the border, [`VISITED`] set on flooded pixels.
     keys: Vec<u32>,
     start: Vec<u32>,
     top: Vec<u32>,
@@ -281,17 +314,17 @@ pub struct ComponentTree {
     bits: Vec<u64>,
     summary: Vec<u64>,
     stack: Vec<u32>,
-    acc: Vec<Acc>,
+    nodes: Vec<Node>,
+    mom: Vec<Moments>,
     order: Vec<u32>,
     node_of: Vec<u32>,
-    up: Vec<u32>,
     psi: Vec<f32>,
     psi_delta: u32,
     // scratch for queries
     stamp: Vec<u32>,
     stamp_now: u32,
     queue: Vec<u32>,
-    out_level: Vec<u16>,
+    out_level: Vec<u32>,
     keep: Vec<bool>,
 }
 
@@ -349,7 +382,7 @@ impl ComponentTree {
         height: u32,
         roi: Rect,
         polarity: Polarity,
-        full: bool,
+        moments: bool,
     ) -> Result<(), MserError> {
         if data.len() as u64 != u64::from(width) * u64::from(height) {
             return Err(MserError::BufferSize { len: data.len(), width, height });
@@ -361,17 +394,19 @@ impl ComponentTree {
             return Err(MserError::RoiOutside { x: roi.x, y: roi.y, w: roi.width, h: roi.height, width, height });
         }
         self.prepare(data, width as usize, roi, polarity);
-        if full {
+        if moments {
             self.flood::<true>();
         } else {
             self.flood::<false>();
         }
-        self.full = full;
+        self.moments = moments;
         Ok(())
     }
 
-    /// Copies the keys into the padded buffer, marks the border visited,
-    /// counts the histogram and lays out the boundary heap.
+    /// Copies the keys into the padded buffer, counts the histogram and lays
+    /// out the boundary heap. The border (key [`BORDER`]) and `node_of`'s
+    /// border are written only when the padded size changes: the flood never
+    /// writes them, and every inner pixel is rewritten by each build.
     fn prepare<P: Pixel>(&mut self, data: &[P], stride: usize, roi: Rect, polarity: Polarity) {
         let w = roi.width as usize;
         let h = roi.height as usize;
@@ -388,8 +423,13 @@ impl ComponentTree {
             Polarity::Dark => 0,
         };
         let levels = P::MAX as usize + 1;
-        self.keys.clear();
-        self.keys.resize(pw * ph, VISITED);
+        if self.layout != (pw, ph) {
+            self.layout = (pw, ph);
+            self.keys.clear();
+            self.keys.resize(pw * ph, BORDER);
+            self.node_of.clear();
+            self.node_of.resize(pw * ph, NONE);
+        }
         self.start.clear();
         self.start.resize(levels + 1, 0);
         let mask = self.key_mask;
@@ -404,37 +444,40 @@ impl ComponentTree {
                 hist[k as usize] += 1;
             }
         }
-        // prefix sums: start[l] = number of pixels with key < l
+        // prefix sums: start[l] = number of pixels with key < l, the offset of level l
         let mut s = 0u32;
         for v in &mut self.start {
             s += *v;
             *v = s;
         }
-        // start[l] now holds the count of keys ≤ l−1, i.e. the offset of level l.
         self.top.clear();
         self.top.extend_from_slice(&self.start[..levels]);
-        self.heap.clear();
+        // the heap is written before it is read: no need to clear it
         self.heap.resize(w * h, 0);
         let words = levels.div_ceil(64);
         self.bits.clear();
         self.bits.resize(words, 0);
         self.summary.clear();
         self.summary.resize(words.div_ceil(64), 0);
-        self.acc.clear();
+        self.nodes.clear();
+        // at most one node per pixel: the pushes never reallocate
+        self.nodes.reserve(w * h);
+        self.mom.clear();
         self.order.clear();
-        self.up.clear();
+        self.order.reserve(w * h);
         self.psi.clear();
         self.psi_delta = 0;
         self.stack.clear();
-        self.node_of.clear();
-        self.node_of.resize(pw * ph, NONE);
     }
 
-    fn flood<const FULL: bool>(&mut self) {
+    /// The flood of Nistér & Stewénius. With `MOMENTS`, the grey sum,
+    /// extremum, bounding box and coordinate moments of every node are
+    /// accumulated too (into `mom`, parallel to `nodes`).
+    fn flood<const MOMENTS: bool>(&mut self) {
         let pw = self.pw;
         let offs: [usize; 4] = [1, pw, usize::MAX, pw.wrapping_neg()];
         let magic = u64::MAX / pw as u64 + 1;
-        let Self { keys, start, top, heap, bits, summary, stack, acc, order, node_of, .. } = self;
+        let Self { keys, start, top, heap, bits, summary, stack, nodes, mom, order, node_of, .. } = self;
         // fixed-size buffers as slices, so their pointers and lengths stay in registers
         let keys = keys.as_mut_slice();
         let start = start.as_slice();
@@ -444,19 +487,16 @@ impl ComponentTree {
         let summary = summary.as_mut_slice();
         let node_of = node_of.as_mut_slice();
 
-        #[inline]
-        fn new_node(acc: &mut Vec<Acc>, a: Acc) -> u32 {
-            let id = acc.len() as u32;
-            acc.push(a);
-            id
-        }
-
         let mut cur = pw + 1;
         let mut cur_key = keys[cur];
         keys[cur] |= VISITED;
         let mut edge = 0usize;
-        let n0 = new_node(acc, Acc::fresh(cur_key as u16, cur as u32));
-        stack.push(n0);
+        // the open component on top of the stack is kept out of it, in `tn`
+        let mut tn = 0u32;
+        nodes.push(Node::fresh(cur_key, cur as u32));
+        if MOMENTS {
+            mom.push(Moments::fresh(cur_key));
+        }
         loop {
             // the four neighbours, unrolled; resumes at `edge` after a descent
             macro_rules! push {
@@ -475,19 +515,25 @@ impl ComponentTree {
                     if edge <= $e {
                         let n = cur.wrapping_add(offs[$e]);
                         let nk = keys[n];
+                        // a visited pixel's key has bit 31 set: never below cur_key
+                        if nk < cur_key {
+                            // descend: open a component at the lower key
+                            keys[n] = nk | VISITED;
+                            push!(cur_key as usize, ((cur as u32) << 3) | ($e + 1));
+                            cur = n;
+                            cur_key = nk;
+                            edge = 0;
+                            stack.push(tn);
+                            tn = nodes.len() as u32;
+                            nodes.push(Node::fresh(nk, n as u32));
+                            if MOMENTS {
+                                mom.push(Moments::fresh(nk));
+                            }
+                            continue $l;
+                        }
                         if nk & VISITED == 0 {
                             keys[n] = nk | VISITED;
-                            if nk >= cur_key {
-                                push!(nk as usize, (n as u32) << 3);
-                            } else {
-                                push!(cur_key as usize, ((cur as u32) << 3) | ($e + 1));
-                                cur = n;
-                                cur_key = nk;
-                                edge = 0;
-                                let id = new_node(acc, Acc::fresh(nk as u16, n as u32));
-                                stack.push(id);
-                                continue $l;
-                            }
+                            push!(nk as usize, (n as u32) << 3);
                         }
                     }
                 };
@@ -499,31 +545,14 @@ impl ComponentTree {
                 step!(3, 'explore);
                 break;
             }
-            // all edges explored: the pixel joins the open component on top
-            let tn = match stack.last() {
-                Some(&t) => t,
-                None => break,
-            };
+            // all edges explored: the pixel joins the open component
             node_of[cur] = tn;
-            {
-                let a = &mut acc[tn as usize];
-                a.area += 1;
-                if FULL {
-                    let yp = ((u128::from(magic) * cur as u128) >> 64) as usize;
-                    let x = (cur - yp * pw - 1) as u64;
-                    let y = (yp - 1) as u64;
-                    a.sk += u64::from(cur_key);
-                    a.sx += x;
-                    a.sy += y;
-                    a.sxx += x * x;
-                    a.sxy += x * y;
-                    a.syy += y * y;
-                    let (xs, ys) = (x as u16, y as u16);
-                    a.x0 = a.x0.min(xs);
-                    a.x1 = a.x1.max(xs);
-                    a.y0 = a.y0.min(ys);
-                    a.y1 = a.y1.max(ys);
-                }
+            nodes[tn as usize].area += 1;
+            if MOMENTS {
+                let yp = ((u128::from(magic) * cur as u128) >> 64) as usize;
+                let x = (cur - yp * pw - 1) as u64;
+                let y = (yp - 1) as u64;
+                mom[tn as usize].add(cur_key, x, y);
             }
             // pop the lowest boundary pixel
             let Some(lvl) = find_from(bits, summary, cur_key as usize) else { break };
@@ -541,25 +570,36 @@ impl ComponentTree {
             edge = (entry & 7) as usize;
             let new_level = lvl as u32;
             if new_level != cur_key {
-                // process the stack: raise or merge open components up to new_level
-                while let Some(tnode) = stack.pop() {
-                    let second = stack.last().copied();
-                    let second_level = second.map_or(u32::MAX, |s| u32::from(acc[s as usize].level));
+                // raise or merge the open components up to new_level
+                loop {
+                    let second_level = stack.last().map_or(u32::MAX, |&s| nodes[s as usize].level);
                     if new_level < second_level {
-                        let mut a = acc[tnode as usize];
-                        a.level = new_level as u16;
+                        // the component grows to new_level: its node at the old level is closed
+                        let id = nodes.len() as u32;
+                        let mut a = nodes[tn as usize];
+                        a.level = new_level;
                         a.seed = next as u32;
-                        let id = new_node(acc, a);
-                        acc[tnode as usize].parent = id;
-                        order.push(tnode);
-                        stack.push(id);
+                        nodes[tn as usize].parent = id;
+                        nodes.push(a);
+                        if MOMENTS {
+                            let m = mom[tn as usize];
+                            mom.push(m);
+                        }
+                        order.push(tn);
+                        tn = id;
                         break;
                     }
-                    let Some(s) = second else { break };
-                    acc[tnode as usize].parent = s;
-                    order.push(tnode);
-                    let a = acc[tnode as usize];
-                    acc[s as usize].absorb(&a);
+                    // merge into the component below on the stack
+                    let Some(s) = stack.pop() else { break };
+                    nodes[tn as usize].parent = s;
+                    order.push(tn);
+                    let ar = nodes[tn as usize].area;
+                    nodes[s as usize].area += ar;
+                    if MOMENTS {
+                        let m = mom[tn as usize];
+                        mom[s as usize].absorb(&m);
+                    }
+                    tn = s;
                     if new_level == second_level {
                         break;
                     }
@@ -569,26 +609,30 @@ impl ComponentTree {
             cur_key = new_level;
         }
         // close the components left open
-        while let Some(tnode) = stack.pop() {
-            if let Some(&s) = stack.last() {
-                acc[tnode as usize].parent = s;
-                let a = acc[tnode as usize];
-                acc[s as usize].absorb(&a);
+        while let Some(s) = stack.pop() {
+            nodes[tn as usize].parent = s;
+            let ar = nodes[tn as usize].area;
+            nodes[s as usize].area += ar;
+            if MOMENTS {
+                let m = mom[tn as usize];
+                mom[s as usize].absorb(&m);
             }
-            order.push(tnode);
+            order.push(tn);
+            tn = s;
         }
+        order.push(tn);
     }
 
     /// Number of nodes.
     #[must_use]
     pub fn len(&self) -> usize {
-        self.acc.len()
+        self.nodes.len()
     }
 
     /// True before the first build.
     #[must_use]
     pub fn is_empty(&self) -> bool {
-        self.acc.is_empty()
+        self.nodes.is_empty()
     }
 
     /// Width of the tree's image (or ROI).
@@ -627,7 +671,7 @@ impl ComponentTree {
     /// The parent of a node (`None` for the root).
     #[must_use]
     pub fn parent(&self, n: NodeId) -> Option<NodeId> {
-        let p = self.acc[n.index()].parent;
+        let p = self.nodes[n.index()].parent;
         (p != NONE).then_some(NodeId(p))
     }
 
@@ -641,13 +685,13 @@ impl ComponentTree {
     /// Area of a node in pixels.
     #[must_use]
     pub fn area(&self, n: NodeId) -> u32 {
-        self.acc[n.index()].area
+        self.nodes[n.index()].area
     }
 
     /// Grey level of a node (its threshold `t`).
     #[must_use]
     pub fn level(&self, n: NodeId) -> u32 {
-        u32::from(self.acc[n.index()].level) ^ self.key_mask
+        self.nodes[n.index()].level ^ self.key_mask
     }
 
     /// The node a pixel belongs to at its own grey level (the smallest
@@ -665,7 +709,7 @@ impl ComponentTree {
     /// Bounding box of a node in source-image coordinates.
     #[must_use]
     pub fn bbox(&self, n: NodeId) -> Rect {
-        let a = &self.acc[n.index()];
+        let a = self.moments_of(n.index());
         Rect::new(
             u32::from(a.x0) + self.origin.0,
             u32::from(a.y0) + self.origin.1,
@@ -681,35 +725,37 @@ impl ComponentTree {
     /// image's grey range that component is the whole image (the root).
     /// O(nodes · min(Δ, depth)), each node's search starting from a child's.
     pub fn compute_variation(&mut self, delta: u32) {
-        let n = self.acc.len();
+        let n = self.nodes.len();
         self.psi.clear();
         self.psi.resize(n, 0.0);
-        self.up.clear();
-        self.up.extend(0..n as u32);
-        let Self { acc, order, up, psi, .. } = self;
-        for &node in order.iter() {
-            let ni = node as usize;
-            let target = u32::from(acc[ni].level) + delta;
-            let mut a = up[ni] as usize;
-            loop {
-                let p = acc[a].parent;
-                if p == NONE || u32::from(acc[p as usize].level) > target {
-                    break;
+        let nodes = self.nodes.as_slice();
+        // Levels rise strictly along the path to the root, so R₊Δ is at most
+        // Δ steps up. For small Δ the steps are taken without a data-dependent
+        // branch (the walk stays put once the next level is beyond t + Δ,
+        // and at the root), so nodes can be visited in index order.
+        let step = |a: usize, target: u32| {
+            let p = nodes[a].parent;
+            let p = if p == NONE { a } else { p as usize };
+            if nodes[p].level <= target { p } else { a }
+        };
+        for (ni, (node, psi)) in nodes.iter().zip(self.psi.iter_mut()).enumerate() {
+            let target = node.level + delta;
+            let mut a = ni;
+            if delta <= 16 {
+                for _ in 0..delta {
+                    a = step(a, target);
                 }
-                a = p as usize;
-            }
-            let area = acc[ni].area;
-            psi[ni] = (acc[a].area - area) as f32 / area as f32;
-            let p = acc[ni].parent;
-            if p != NONE && a != ni {
-                // `a` is an ancestor-or-self of the parent: a valid start for it
-                let pu = up[p as usize] as usize;
-                if acc[a].level > acc[pu].level || pu == p as usize {
-                    up[p as usize] = a as u32;
+            } else {
+                loop {
+                    let b = step(a, target);
+                    if b == a {
+                        break;
+                    }
+                    a = b;
                 }
             }
+            *psi = (nodes[a].area - node.area) as f32 / node.area as f32;
         }
-        // restore `up` as a pure hint array is not needed; it is rebuilt per build
         self.psi_delta = delta;
     }
 
@@ -730,7 +776,7 @@ impl ComponentTree {
     }
 
     pub(crate) fn parent_raw(&self, n: usize) -> u32 {
-        self.acc[n].parent
+        self.nodes[n].parent
     }
 
     pub(crate) fn order_raw(&self) -> &[u32] {
@@ -738,47 +784,133 @@ impl ComponentTree {
     }
 
     pub(crate) fn area_raw(&self, n: usize) -> u32 {
-        self.acc[n].area
+        self.nodes[n].area
     }
 
     /// Width and height of a node's bounding box, its mean grey and centroid,
     /// without the ellipse (the cheap subset the tracker needs).
     pub(crate) fn quick(&self, n: usize) -> (u32, u32, f64, [f64; 2]) {
-        let a = &self.acc[n];
-        let area = f64::from(a.area);
+        let a = self.moments_of(n);
+        Self::quick_from(&self.nodes[n], &a, self.polarity, self.pix_max, self.origin)
+    }
+
+    fn quick_from(
+        node: &Node,
+        a: &Moments,
+        polarity: Polarity,
+        pix_max: u32,
+        origin: (u32, u32),
+    ) -> (u32, u32, f64, [f64; 2]) {
+        let area = f64::from(node.area);
         let mk = a.sk as f64 / area;
-        let mean = match self.polarity {
-            Polarity::Bright => f64::from(self.pix_max) - mk,
+        let mean = match polarity {
+            Polarity::Bright => f64::from(pix_max) - mk,
             Polarity::Dark => mk,
         };
-        let c = [a.sx as f64 / area + f64::from(self.origin.0), a.sy as f64 / area + f64::from(self.origin.1)];
+        let c = [a.sx as f64 / area + f64::from(origin.0), a.sy as f64 / area + f64::from(origin.1)];
         (u32::from(a.x1 - a.x0) + 1, u32::from(a.y1 - a.y0) + 1, mean, c)
     }
 
     /// The features of a node.
     ///
+    /// O(1) on the trees of [`ComponentTree::build`], `build_roi` and
+    /// `build_from_slice`, whose moments were accumulated during the build.
+    /// The trees of [`crate::Mser::tree`] are built with areas only (MSER's
+    /// tests need nothing else); there the node's moments are summed over
+    /// its pixels on demand, O(area), with exactly the same result.
+    ///
     /// # Panics
     /// If `n` is not a node of the current tree.
     #[must_use]
     pub fn features(&self, n: NodeId) -> RegionFeatures {
-        let a = &self.acc[n.index()];
-        let area = f64::from(a.area);
-        let nn = i128::from(a.area);
+        let m = self.moments_of(n.index());
+        self.features_from(n, &m)
+    }
+
+    /// The features of a node, with the query scratch buffers of the tree
+    /// when its moments were not accumulated (no allocation).
+    pub(crate) fn features_scratch(&mut self, n: NodeId) -> RegionFeatures {
+        if self.moments {
+            return self.features(n);
+        }
+        let pw = self.pw;
+        let magic = u64::MAX / pw as u64 + 1;
+        let mut m = Moments::fresh(u32::MAX);
+        let now = self.next_stamp();
+        let node = self.nodes[n.index()];
+        let Self { keys, stamp, queue, .. } = self;
+        let keys = keys.as_slice();
+        flood_pixels(
+            keys,
+            pw,
+            node.level,
+            node.seed as usize,
+            queue,
+            |q| {
+                let new = stamp[q] != now;
+                stamp[q] = now;
+                new
+            },
+            |p| {
+                let k = keys[p] & !VISITED;
+                m.kext = m.kext.min(k);
+                let yp = ((u128::from(magic) * p as u128) >> 64) as usize;
+                m.add(k, (p - yp * pw - 1) as u64, (yp - 1) as u64);
+            },
+        );
+        self.features_from(n, &m)
+    }
+
+    /// The moments of a node: stored, or summed over its pixels.
+    fn moments_of(&self, n: usize) -> Moments {
+        if self.moments {
+            return self.mom[n];
+        }
+        let pw = self.pw;
+        let mut m = Moments::fresh(u32::MAX);
+        let mut seen = vec![0u64; self.keys.len().div_ceil(64)];
+        let mut queue = Vec::new();
+        let node = &self.nodes[n];
+        flood_pixels(
+            &self.keys,
+            pw,
+            node.level,
+            node.seed as usize,
+            &mut queue,
+            |q| {
+                let (w, b) = (q >> 6, 1u64 << (q & 63));
+                let new = seen[w] & b == 0;
+                seen[w] |= b;
+                new
+            },
+            |p| {
+                let k = self.keys[p] & !VISITED;
+                m.kext = m.kext.min(k);
+                m.add(k, (p % pw - 1) as u64, (p / pw - 1) as u64);
+            },
+        );
+        m
+    }
+
+    fn features_from(&self, n: NodeId, a: &Moments) -> RegionFeatures {
+        let node = &self.nodes[n.index()];
+        let area = f64::from(node.area);
+        let nn = i128::from(node.area);
         let (sx, sy) = (i128::from(a.sx), i128::from(a.sy));
         let n2 = area * area;
         let cxx = (nn * i128::from(a.sxx) - sx * sx) as f64 / n2;
         let cxy = (nn * i128::from(a.sxy) - sx * sy) as f64 / n2;
         let cyy = (nn * i128::from(a.syy) - sy * sy) as f64 / n2;
         let covariance = [cxx, cxy, cyy];
-        let (w, h, mean, centroid) = self.quick(n.index());
-        let lev = u32::from(a.level) ^ self.key_mask;
-        let ext = u32::from(a.kext) ^ self.key_mask;
+        let (w, h, mean, centroid) = Self::quick_from(node, a, self.polarity, self.pix_max, self.origin);
+        let lev = node.level ^ self.key_mask;
+        let ext = a.kext ^ self.key_mask;
         let (min, max) = match self.polarity {
             Polarity::Bright => (lev, ext),
             Polarity::Dark => (ext, lev),
         };
         RegionFeatures {
-            area: a.area,
+            area: node.area,
             bbox: Rect::new(u32::from(a.x0) + self.origin.0, u32::from(a.y0) + self.origin.1, w, h),
             centroid,
             mean,
@@ -796,7 +928,11 @@ impl ComponentTree {
     /// # Errors
     /// [`MserError::NoSuchNode`] when `n` is not a node of the current tree.
     pub fn check_node(&self, n: NodeId) -> Result<(), MserError> {
-        if n.index() < self.acc.len() { Ok(()) } else { Err(MserError::NoSuchNode { id: n.0, len: self.acc.len() }) }
+        if n.index() < self.nodes.len() {
+            Ok(())
+        } else {
+            Err(MserError::NoSuchNode { id: n.0, len: self.nodes.len() })
+        }
     }
 
     /// The pixels `[x, y]` (source-image coordinates) of a node, appended to
@@ -851,7 +987,8 @@ impl ComponentTree {
         Ok(())
     }
 
-    fn flood_region(&mut self, n: NodeId, mut visit: impl FnMut(usize)) {
+    /// A fresh stamp for a query flood (`stamp` sized to the padded image).
+    fn next_stamp(&mut self) -> u32 {
         let len = self.keys.len();
         if self.stamp.len() != len {
             self.stamp.clear();
@@ -863,26 +1000,26 @@ impl ComponentTree {
             self.stamp.fill(0);
             self.stamp_now = 1;
         }
-        let now = self.stamp_now;
-        let level = u32::from(self.acc[n.index()].level);
-        let pw = self.pw;
-        let offs: [usize; 4] = [1, pw, usize::MAX, pw.wrapping_neg()];
-        self.queue.clear();
-        let s = self.acc[n.index()].seed as usize;
-        self.stamp[s] = now;
-        self.queue.push(s as u32);
-        while let Some(p) = self.queue.pop() {
-            let p = p as usize;
-            visit(p);
-            for o in offs {
-                let q = p.wrapping_add(o);
-                // the border has visited = 1 and is never part of a region
-                if self.stamp[q] != now && self.keys[q] & !VISITED <= level && self.node_of[q] != NONE {
-                    self.stamp[q] = now;
-                    self.queue.push(q as u32);
-                }
-            }
-        }
+        self.stamp_now
+    }
+
+    fn flood_region(&mut self, n: NodeId, visit: impl FnMut(usize)) {
+        let now = self.next_stamp();
+        let node = self.nodes[n.index()];
+        let stamp = &mut self.stamp;
+        flood_pixels(
+            &self.keys,
+            self.pw,
+            node.level,
+            node.seed as usize,
+            &mut self.queue,
+            |q| {
+                let new = stamp[q] != now;
+                stamp[q] = now;
+                new
+            },
+            visit,
+        );
     }
 
     /// Attribute filter with the "direct" decision rule: every node for
@@ -902,7 +1039,7 @@ impl ComponentTree {
     ) -> Result<(), MserError> {
         let mut flags = std::mem::take(&mut self.keep);
         flags.clear();
-        flags.resize(self.acc.len(), false);
+        flags.resize(self.nodes.len(), false);
         for &n in &self.order {
             flags[n as usize] = keep(self, NodeId(n));
         }
@@ -913,7 +1050,7 @@ impl ComponentTree {
     /// Area filter: keeps the nodes of area ≥ `min_area` (area opening for
     /// Bright, area closing for Dark).
     pub(crate) fn area_filter_into<P: Pixel>(&mut self, min_area: u32, dst: &mut [P]) -> Result<(), MserError> {
-        self.reconstruct(|t, n| t.acc[n].area >= min_area, dst)
+        self.reconstruct(|t, n| t.nodes[n].area >= min_area, dst)
     }
 
     /// Writes the filtered image: nodes with `kept(n)` keep their level,
@@ -926,22 +1063,50 @@ impl ComponentTree {
         }
         let mut out = std::mem::take(&mut self.out_level);
         out.clear();
-        out.resize(self.acc.len(), 0);
+        out.resize(self.nodes.len(), 0);
         for &n in self.order.iter().rev() {
             let ni = n as usize;
-            let p = self.acc[ni].parent;
-            out[ni] = if p == NONE || kept(self, ni) { self.acc[ni].level } else { out[p as usize] };
+            let p = self.nodes[ni].parent;
+            out[ni] = if p == NONE || kept(self, ni) { self.nodes[ni].level } else { out[p as usize] };
         }
         let mask = self.key_mask;
         let pw = self.pw;
         for y in 0..h {
             let row = &self.node_of[(y + 1) * pw + 1..][..w];
             for (d, &n) in dst[y * w..(y + 1) * w].iter_mut().zip(row) {
-                *d = P::from_grey(u32::from(out[n as usize]) ^ mask);
+                *d = P::from_grey(out[n as usize] ^ mask);
             }
         }
         self.out_level = out;
         Ok(())
+    }
+}
+
+/// Visits the pixels of the component of `{key ≤ level}` that holds `seed`
+/// (padded indices); `first(q)` marks `q` and says whether it was unmarked.
+/// The border's key is above every level, so the flood stays inside.
+fn flood_pixels(
+    keys: &[u32],
+    pw: usize,
+    level: u32,
+    seed: usize,
+    queue: &mut Vec<u32>,
+    mut first: impl FnMut(usize) -> bool,
+    mut visit: impl FnMut(usize),
+) {
+    let offs: [usize; 4] = [1, pw, usize::MAX, pw.wrapping_neg()];
+    queue.clear();
+    first(seed);
+    queue.push(seed as u32);
+    while let Some(p) = queue.pop() {
+        let p = p as usize;
+        visit(p);
+        for o in offs {
+            let q = p.wrapping_add(o);
+            if keys[q] & !VISITED <= level && first(q) {
+                queue.push(q as u32);
+            }
+        }
     }
 }
 

@@ -163,6 +163,33 @@ proptest! {
     }
 }
 
+proptest! {
+    #![proptest_config(ProptestConfig::with_cases(200))]
+
+    /// The detector's trees are built without moments (features summed over
+    /// the pixels on demand): same nodes, same features as a full build.
+    #[test]
+    fn on_demand_features_equal_accumulated((w, h, v) in image_strategy(9), dark in any::<bool>()) {
+        let img = GrayImage::from_raw(w, h, v.iter().map(|&x| (x * 31) as u8).collect()).unwrap();
+        let pol = if dark { Polarity::Dark } else { Polarity::Bright };
+        let mp = if dark { MserPolarity::Dark } else { MserPolarity::Bright };
+        let mut mser = Mser::new(MserParams { min_area: 1, max_area: 200, max_variation: 10.0, polarity: mp, ..MserParams::default() }).unwrap();
+        let regions = mser.detect(&img).unwrap();
+        let mut full = ComponentTree::new();
+        full.build(&img, pol).unwrap();
+        full.compute_variation(5);
+        let lazy = mser.tree(pol);
+        prop_assert_eq!(lazy.len(), full.len());
+        for n in full.bottom_up() {
+            prop_assert_eq!(lazy.features(n), full.features(n));
+            prop_assert_eq!(lazy.bbox(n), full.bbox(n));
+        }
+        for r in &regions {
+            prop_assert_eq!(r.features, full.features(r.node));
+        }
+    }
+}
+
 /// The comparisons above are not vacuous: on random images the detector
 /// finds many regions, of both polarities and with nested candidates.
 #[test]
