@@ -4,6 +4,7 @@
 //!
 //! ```text
 //! cargo run --release --example fusion_fig521 -- [--seconds 600] [--out-dir docs/img/fusion]
+//!     [--sim [--gyro-bias-dps 0.1,-0.08,0.06] [--ahrs-sigma-deg 0.5] [--bias-walk 1e-5]]
 //! ```
 //!
 //! Two scenes. **Own scene** (default): a vessel rolling ±6° (period 8 s)
@@ -20,7 +21,8 @@
 //! intrinsics. The horizon's end rows get 2 px of noise and are turned back
 //! into roll and pitch (eqs. 4.12–4.13 with the dip). The IMU is rhvm-sim's
 //! Razor model (Table 5-3 noise, Gauss–Markov bias instability, AHRS with
-//! drift) mounted with the thesis's `R_CB` (122° about (−0.56, −0.58,
+//! drift) plus a residual turn-on gyro bias (`--gyro-bias-dps`, default
+//! 0.1, −0.08, 0.06 deg/s; rhvm-sim's own default is none) mounted with the thesis's `R_CB` (122° about (−0.56, −0.58,
 //! −0.59), eq. 3.22) at 50 Hz; its true sample times are used (temporal
 //! calibration done). As in the thesis, at every 40 ms frame without a camera
 //! measurement the newest IMU (AHRS) attitude is used in the correction step
@@ -60,6 +62,16 @@ struct Args {
     /// Use rhvm-sim's `clear-moving` scene and Razor IMU instead of the own scene.
     #[arg(long)]
     sim: bool,
+    /// `--sim`: the AHRS noise the filters are told, degrees.
+    #[arg(long, default_value_t = 0.5)]
+    ahrs_sigma_deg: f64,
+    /// `--sim`: the QKF's bias random walk, rad/s/√s.
+    #[arg(long, default_value_t = 1e-5)]
+    bias_walk: f64,
+    /// `--sim`: the gyro's residual turn-on bias per axis, deg/s (after the
+    /// Razor's own calibration; rhvm-sim's default is none).
+    #[arg(long, default_value = "0.1,-0.08,0.06", allow_hyphen_values = true)]
+    gyro_bias_dps: String,
 }
 
 type BoxError = Box<dyn std::error::Error>;
@@ -110,10 +122,20 @@ fn q_bg_of(a: &Attitude) -> UnitQuaternion<f64> {
 }
 
 /// rhvm-sim's scene and IMU (see the module docs).
-fn simulate_sim(interval: f64, seconds: f64, seed: u64) -> Result<(Errors, f64), BoxError> {
+fn simulate_sim(interval: f64, seconds: f64, seed: u64, a: &Args) -> Result<(Errors, f64), BoxError> {
+    let (ahrs_sigma_deg, bias_walk) = (a.ahrs_sigma_deg, a.bias_walk);
+    let bias: Vec<f64> = a
+        .gyro_bias_dps
+        .split(',')
+        .map(|v| v.trim().parse::<f64>().map_err(|e| format!("--gyro-bias-dps: {v:?}: {e}")))
+        .collect::<Result<_, _>>()?;
+    let [bx, by, bz] = bias[..] else { return Err("--gyro-bias-dps takes three values".into()) };
     let scene = SceneConfig::from_preset(Preset::ClearMoving, seed)?;
     let sim = Simulator::new(scene.clone())?;
-    let imu_cfg = ImuConfig { seed, ..ImuConfig::default() };
+    let mut imu_cfg = ImuConfig { seed, ..ImuConfig::default() };
+    for (axis, b) in imu_cfg.noise.gyro.iter_mut().zip([bx, by, bz]) {
+        axis.bias = b.to_radians();
+    }
     let mount = ImuMounting { q_cb: UnitQuaternion::from_rotation_matrix(&imu_cfg.r_cb()) };
     let mut imu = ImuSimulator::for_scene(&scene, imu_cfg)?.samples(seconds + 1.0)?;
     // The temporal calibration (§3.3.3) is assumed done: use the true times.
@@ -122,11 +144,11 @@ fn simulate_sim(interval: f64, seconds: f64, seed: u64) -> Result<(Errors, f64),
     let k = sim.truth(0)?.intrinsics;
     // 2 px of noise on each end row: about 2/fy in pitch and 2√2/width in roll.
     let cam_sigma = (2.0 / k.fy).max(2.0 * std::f64::consts::SQRT_2 / f64::from(k.width));
-    let ahrs_sigma = 0.5f64.to_radians();
+    let ahrs_sigma = ahrs_sigma_deg.to_radians();
     let mut qkf = Qkf::new(QkfParams {
         gyro_noise_density: gyro_density,
         initial_bias_sigma: 0.2f64.to_radians(),
-        bias_random_walk: 1e-5,
+        bias_random_walk: bias_walk,
         ..QkfParams::default()
     })?;
     // The CF's camera weight: the steady-state gain for this camera interval.
@@ -304,7 +326,7 @@ fn main() -> Result<(), BoxError> {
     let mut summary = Vec::new();
     for (iv, name) in intervals {
         let (e, cam_sigma) = if args.sim {
-            simulate_sim(iv, args.seconds, args.seed)?
+            simulate_sim(iv, args.seconds, args.seed, &args)?
         } else {
             simulate_own(iv, args.seconds, args.seed)?
         };
