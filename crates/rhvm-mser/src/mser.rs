@@ -183,7 +183,9 @@ impl Mser {
                 pol,
                 false,
             )?;
-            tree.compute_variation(self.params.delta);
+            // ψ only where the tests below look: nodes of at least min_area
+            // pixels and their children
+            tree.compute_variation_from(self.params.delta, self.params.min_area);
             let first = out.len();
             select(tree, &self.params, &mut self.min_child, &mut self.desc_max, |n| {
                 out.push(MserRegion { polarity: pol, node: n, features: RegionFeatures::default() });
@@ -206,6 +208,11 @@ impl Mser {
     }
 
     /// The tree of one polarity from the last detection.
+    ///
+    /// It is built with areas only: [`ComponentTree::features`] sums a
+    /// node's moments over its pixels on demand (O(area)), and its variation
+    /// ψ is computed only for the nodes MSER looks at (at least `min_area`
+    /// pixels, and their children); the others have ψ = NaN.
     #[must_use]
     pub fn tree(&self, polarity: Polarity) -> &ComponentTree {
         match polarity {
@@ -245,9 +252,18 @@ pub(crate) fn select(
     let max_var = p.max_variation as f32;
     for &node in tree.order_raw() {
         let ni = node as usize;
-        let v = psi[ni];
         let par = tree.parent_raw(ni);
         let area = tree.area_raw(ni);
+        if area < p.min_area {
+            // never a region, and no kept region inside (desc_max is 0): only
+            // the parent's smallest child ψ needs it (NaN, and so no update,
+            // when ψ was skipped because the parent is small too)
+            if par != u32::MAX && psi[ni] < min_child[par as usize] {
+                min_child[par as usize] = psi[ni];
+            }
+            continue;
+        }
+        let v = psi[ni];
         let parent_ok = par == u32::MAX || v == 0.0 || v < psi[par as usize];
         let stable = area >= p.min_area && area <= p.max_area && v <= max_var && v <= min_child[ni] && parent_ok;
         let kept = stable && f64::from(area - desc_max[ni]) / f64::from(area) > p.min_diversity;

@@ -174,9 +174,78 @@ const VISITED: u32 = 1 << 31;
 /// Key of the padded border: visited, and above every level, so that the
 /// on-demand floods of a node's pixels stop at it with the level test alone.
 const BORDER: u32 = VISITED | (1 << 30);
+/// The padded keys: `u16` for 8-bit images (half the memory traffic of the
+/// flood), `u32` for 16-bit ones; the visited flag is the top bit.
+#[derive(Debug, Clone, Default)]
+struct Keys {
+    wide: Vec<u32>,
+    narrow: Vec<u16>,
+    is_narrow: bool,
+}
+
+impl Keys {
+    fn len(&self) -> usize {
+        if self.is_narrow { self.narrow.len() } else { self.wide.len() }
+    }
+
+    /// The key of padded pixel `p` without the visited flag (above every
+    /// level on the border).
+    #[inline]
+    fn level(&self, p: usize) -> u32 {
+        if self.is_narrow { u32::from(self.narrow[p] & 0x7fff) } else { self.wide[p] & !VISITED }
+    }
+}
+
+/// A padded key type.
+trait Key: Copy + Send + Sync + 'static {
+    /// The visited flag.
+    const VISITED: u32;
+    /// The border's key: visited, and above every level.
+    const BORDER: u32;
+    /// Whether the boundary heap's bitmask needs a summary level (more than 256 levels).
+    const SUMMARY: bool;
+    fn get(self) -> u32;
+    fn set(v: u32) -> Self;
+    fn pick(k: &mut Keys) -> &mut Vec<Self>;
+}
+
+impl Key for u16 {
+    const VISITED: u32 = 1 << 15;
+    const BORDER: u32 = (1 << 15) | (1 << 14);
+    const SUMMARY: bool = false;
+    #[inline]
+    fn get(self) -> u32 {
+        u32::from(self)
+    }
+    #[inline]
+    fn set(v: u32) -> Self {
+        v as u16
+    }
+    fn pick(k: &mut Keys) -> &mut Vec<Self> {
+        &mut k.narrow
+    }
+}
+
+impl Key for u32 {
+    const VISITED: u32 = VISITED;
+    const BORDER: u32 = BORDER;
+    const SUMMARY: bool = true;
+    #[inline]
+    fn get(self) -> u32 {
+        self
+    }
+    #[inline]
+    fn set(v: u32) -> Self {
+        v
+    }
+    fn pick(k: &mut Keys) -> &mut Vec<Self> {
+        &mut k.wide
+    }
+}
+
 /// Largest image side (coordinates are kept as `u16`).
 pub const MAX_SIDE: u32 = 65535;
-/// Largest number of pixels (heap entries pack the pixel index with 3 bits).
+/// Largest number of pixels.
 pub const MAX_PIXELS: u64 = 1 << 28;
 
 /// Area and links of one node: all the flood and the MSER tests need (16 bytes).
@@ -304,10 +373,10 @@ pub struct ComponentTree {
     key_mask: u32,
     /// Whether the build accumulated the moments of every node (`mom`).
     moments: bool,
-    /// Padded size `(pw, ph)` the border of `keys` and `node_of` was written for.
-    layout: (usize, usize),
+    /// Padded size `(pw, ph)` and key width the border of `keys` and `node_of` was written for.
+    layout: (usize, usize, bool),
     /// Padded keys, [`BORDER`] on the border, [`VISITED`] set on flooded pixels.
-    keys: Vec<u32>,
+    keys: Keys,
     start: Vec<u32>,
     top: Vec<u32>,
     heap: Vec<u32>,
@@ -394,10 +463,11 @@ impl ComponentTree {
             return Err(MserError::RoiOutside { x: roi.x, y: roi.y, w: roi.width, h: roi.height, width, height });
         }
         self.prepare(data, width as usize, roi, polarity);
-        if moments {
-            self.flood::<true>();
-        } else {
-            self.flood::<false>();
+        match (self.keys.is_narrow, moments) {
+            (true, true) => self.flood::<u16, true>(),
+            (true, false) => self.flood::<u16, false>(),
+            (false, true) => self.flood::<u32, true>(),
+            (false, false) => self.flood::<u32, false>(),
         }
         self.moments = moments;
         Ok(())
@@ -423,10 +493,17 @@ impl ComponentTree {
             Polarity::Dark => 0,
         };
         let levels = P::MAX as usize + 1;
-        if self.layout != (pw, ph) {
-            self.layout = (pw, ph);
-            self.keys.clear();
-            self.keys.resize(pw * ph, BORDER);
+        let narrow = P::MAX <= 255;
+        self.keys.is_narrow = narrow;
+        if self.layout != (pw, ph, narrow) {
+            self.layout = (pw, ph, narrow);
+            self.keys.wide.clear();
+            self.keys.narrow.clear();
+            if narrow {
+                self.keys.narrow.resize(pw * ph, <u16 as Key>::BORDER as u16);
+            } else {
+                self.keys.wide.resize(pw * ph, BORDER);
+            }
             self.node_of.clear();
             self.node_of.resize(pw * ph, NONE);
         }
@@ -434,15 +511,10 @@ impl ComponentTree {
         self.start.resize(levels + 1, 0);
         let mask = self.key_mask;
         let hist = &mut self.start[1..];
-        for y in 0..h {
-            let src = &data[(roi.y as usize + y) * stride + roi.x as usize..][..w];
-            let row = (y + 1) * pw + 1;
-            let dk = &mut self.keys[row..row + w];
-            for (d, s) in dk.iter_mut().zip(src) {
-                let k = s.grey() ^ mask;
-                *d = k;
-                hist[k as usize] += 1;
-            }
+        if narrow {
+            copy_keys(data, stride, roi, pw, mask, &mut self.keys.narrow, hist);
+        } else {
+            copy_keys(data, stride, roi, pw, mask, &mut self.keys.wide, hist);
         }
         // prefix sums: start[l] = number of pixels with key < l, the offset of level l
         let mut s = 0u32;
@@ -473,13 +545,13 @@ impl ComponentTree {
     /// The flood of Nistér & Stewénius. With `MOMENTS`, the grey sum,
     /// extremum, bounding box and coordinate moments of every node are
     /// accumulated too (into `mom`, parallel to `nodes`).
-    fn flood<const MOMENTS: bool>(&mut self) {
+    fn flood<K: Key, const MOMENTS: bool>(&mut self) {
         let pw = self.pw;
         let offs: [usize; 4] = [1, pw, usize::MAX, pw.wrapping_neg()];
         let magic = u64::MAX / pw as u64 + 1;
         let Self { keys, start, top, heap, bits, summary, stack, nodes, mom, order, node_of, .. } = self;
         // fixed-size buffers as slices, so their pointers and lengths stay in registers
-        let keys = keys.as_mut_slice();
+        let keys = K::pick(keys).as_mut_slice();
         let start = start.as_slice();
         let top = top.as_mut_slice();
         let heap = heap.as_mut_slice();
@@ -488,17 +560,21 @@ impl ComponentTree {
         let node_of = node_of.as_mut_slice();
 
         let mut cur = pw + 1;
-        let mut cur_key = keys[cur];
-        keys[cur] |= VISITED;
-        let mut edge = 0usize;
-        // the open component on top of the stack is kept out of it, in `tn`
+        let mut cur_key = keys[cur].get();
+        keys[cur] = K::set(cur_key | K::VISITED);
+        // the open component on top of the stack is kept out of it, in `tn`,
+        // and its area in a register (`nodes[tn].area` is stale until written back)
         let mut tn = 0u32;
+        let mut tn_area = 0u32;
         nodes.push(Node::fresh(cur_key, cur as u32));
         if MOMENTS {
             mom.push(Moments::fresh(cur_key));
         }
         loop {
-            // the four neighbours, unrolled; resumes at `edge` after a descent
+            // the four neighbours, unrolled. A pixel pushed back by a descent
+            // scans all four again when it is popped: the ones already seen
+            // are visited, so this costs a few loads and saves tracking the
+            // edge to resume from.
             macro_rules! push {
                 ($pk:expr, $entry:expr) => {{
                     let pk: usize = $pk;
@@ -506,23 +582,26 @@ impl ComponentTree {
                     heap[t as usize] = $entry;
                     top[pk] = t + 1;
                     let w = pk >> 6;
-                    summary[w >> 6] |= 1 << (w & 63);
+                    if K::SUMMARY {
+                        summary[w >> 6] |= 1 << (w & 63);
+                    }
                     bits[w] |= 1 << (pk & 63);
                 }};
             }
             macro_rules! step {
                 ($e:literal, $l:lifetime) => {
-                    if edge <= $e {
+                    {
                         let n = cur.wrapping_add(offs[$e]);
-                        let nk = keys[n];
+                        let nk = keys[n].get();
                         // a visited pixel's key has bit 31 set: never below cur_key
                         if nk < cur_key {
                             // descend: open a component at the lower key
-                            keys[n] = nk | VISITED;
-                            push!(cur_key as usize, ((cur as u32) << 3) | ($e + 1));
+                            keys[n] = K::set(nk | K::VISITED);
+                            push!(cur_key as usize, cur as u32);
                             cur = n;
                             cur_key = nk;
-                            edge = 0;
+                            nodes[tn as usize].area = tn_area;
+                            tn_area = 0;
                             stack.push(tn);
                             tn = nodes.len() as u32;
                             nodes.push(Node::fresh(nk, n as u32));
@@ -531,9 +610,9 @@ impl ComponentTree {
                             }
                             continue $l;
                         }
-                        if nk & VISITED == 0 {
-                            keys[n] = nk | VISITED;
-                            push!(nk as usize, (n as u32) << 3);
+                        if nk & K::VISITED == 0 {
+                            keys[n] = K::set(nk | K::VISITED);
+                            push!(nk as usize, n as u32);
                         }
                     }
                 };
@@ -547,7 +626,7 @@ impl ComponentTree {
             }
             // all edges explored: the pixel joins the open component
             node_of[cur] = tn;
-            nodes[tn as usize].area += 1;
+            tn_area += 1;
             if MOMENTS {
                 let yp = ((u128::from(magic) * cur as u128) >> 64) as usize;
                 let x = (cur - yp * pw - 1) as u64;
@@ -555,22 +634,30 @@ impl ComponentTree {
                 mom[tn as usize].add(cur_key, x, y);
             }
             // pop the lowest boundary pixel
-            let Some(lvl) = find_from(bits, summary, cur_key as usize) else { break };
+            let found = if K::SUMMARY {
+                find_from(bits, summary, cur_key as usize)
+            } else {
+                find_small(bits, cur_key as usize)
+            };
+            let Some(lvl) = found else {
+                nodes[tn as usize].area = tn_area;
+                break;
+            };
             let t = top[lvl] - 1;
             top[lvl] = t;
             let entry = heap[t as usize];
             if t == start[lvl] {
                 let w = lvl >> 6;
                 bits[w] &= !(1 << (lvl & 63));
-                if bits[w] == 0 {
+                if K::SUMMARY && bits[w] == 0 {
                     summary[w >> 6] &= !(1 << (w & 63));
                 }
             }
-            let next = (entry >> 3) as usize;
-            edge = (entry & 7) as usize;
+            let next = entry as usize;
             let new_level = lvl as u32;
             if new_level != cur_key {
                 // raise or merge the open components up to new_level
+                nodes[tn as usize].area = tn_area;
                 loop {
                     let second_level = stack.last().map_or(u32::MAX, |&s| nodes[s as usize].level);
                     if new_level < second_level {
@@ -604,6 +691,7 @@ impl ComponentTree {
                         break;
                     }
                 }
+                tn_area = nodes[tn as usize].area;
             }
             cur = next;
             cur_key = new_level;
@@ -725,9 +813,16 @@ impl ComponentTree {
     /// image's grey range that component is the whole image (the root).
     /// O(nodes · min(Δ, depth)), each node's search starting from a child's.
     pub fn compute_variation(&mut self, delta: u32) {
+        self.compute_variation_from(delta, 0);
+    }
+
+    /// [`ComponentTree::compute_variation`] for the nodes MSER's tests look
+    /// at only: those of at least `min_area` pixels and their children (the
+    /// others get NaN). With `min_area` 0, every node.
+    pub(crate) fn compute_variation_from(&mut self, delta: u32, min_area: u32) {
         let n = self.nodes.len();
         self.psi.clear();
-        self.psi.resize(n, 0.0);
+        self.psi.resize(n, f32::NAN);
         let nodes = self.nodes.as_slice();
         // Levels rise strictly along the path to the root, so R₊Δ is at most
         // Δ steps up. For small Δ the steps are taken without a data-dependent
@@ -739,6 +834,9 @@ impl ComponentTree {
             if nodes[p].level <= target { p } else { a }
         };
         for (ni, (node, psi)) in nodes.iter().zip(self.psi.iter_mut()).enumerate() {
+            if node.area < min_area && (node.parent == NONE || nodes[node.parent as usize].area < min_area) {
+                continue;
+            }
             let target = node.level + delta;
             let mut a = ni;
             if delta <= 16 {
@@ -839,7 +937,7 @@ impl ComponentTree {
         let now = self.next_stamp();
         let node = self.nodes[n.index()];
         let Self { keys, stamp, queue, .. } = self;
-        let keys = keys.as_slice();
+        let keys = &*keys;
         flood_pixels(
             keys,
             pw,
@@ -852,7 +950,7 @@ impl ComponentTree {
                 new
             },
             |p| {
-                let k = keys[p] & !VISITED;
+                let k = keys.level(p);
                 m.kext = m.kext.min(k);
                 let yp = ((u128::from(magic) * p as u128) >> 64) as usize;
                 m.add(k, (p - yp * pw - 1) as u64, (yp - 1) as u64);
@@ -884,7 +982,7 @@ impl ComponentTree {
                 new
             },
             |p| {
-                let k = self.keys[p] & !VISITED;
+                let k = self.keys.level(p);
                 m.kext = m.kext.min(k);
                 m.add(k, (p % pw - 1) as u64, (p / pw - 1) as u64);
             },
@@ -1082,11 +1180,34 @@ impl ComponentTree {
     }
 }
 
+/// Copies the keys `grey ^ mask` of `roi` into the inner pixels of the
+/// padded buffer `dst` and counts their histogram into `hist`.
+fn copy_keys<P: Pixel, K: Key>(
+    data: &[P],
+    stride: usize,
+    roi: Rect,
+    pw: usize,
+    mask: u32,
+    dst: &mut [K],
+    hist: &mut [u32],
+) {
+    let w = roi.width as usize;
+    for y in 0..roi.height as usize {
+        let src = &data[(roi.y as usize + y) * stride + roi.x as usize..][..w];
+        let row = (y + 1) * pw + 1;
+        for (d, s) in dst[row..row + w].iter_mut().zip(src) {
+            let k = s.grey() ^ mask;
+            *d = K::set(k);
+            hist[k as usize] += 1;
+        }
+    }
+}
+
 /// Visits the pixels of the component of `{key ≤ level}` that holds `seed`
 /// (padded indices); `first(q)` marks `q` and says whether it was unmarked.
 /// The border's key is above every level, so the flood stays inside.
 fn flood_pixels(
-    keys: &[u32],
+    keys: &Keys,
     pw: usize,
     level: u32,
     seed: usize,
@@ -1103,10 +1224,27 @@ fn flood_pixels(
         visit(p);
         for o in offs {
             let q = p.wrapping_add(o);
-            if keys[q] & !VISITED <= level && first(q) {
+            if keys.level(q) <= level && first(q) {
                 queue.push(q as u32);
             }
         }
+    }
+}
+
+/// The first level ≥ `l` with a non-empty heap stack, for a few levels (no summary).
+#[inline]
+fn find_small(bits: &[u64], l: usize) -> Option<usize> {
+    let mut w = l >> 6;
+    let mut m = bits[w] & (u64::MAX << (l & 63));
+    loop {
+        if m != 0 {
+            return Some((w << 6) | m.trailing_zeros() as usize);
+        }
+        w += 1;
+        if w >= bits.len() {
+            return None;
+        }
+        m = bits[w];
     }
 }
 
