@@ -527,7 +527,7 @@ pub struct StudyConfig {
 
 impl StudyConfig {
     /// The study of `docs/arcs.md`: 640×480 clips of `frames` frames with
-    /// three blows each at 500–2500 m; `n_train` training clips alternating
+    /// three blows each at 500–2000 m; `n_train` training clips alternating
     /// calm and windy seas (seeds 1000+), `n_test` test clips cycling
     /// moderate, fresh, calm and windy seas (seeds 2000+): the test seas
     /// include two states never seen in training.
@@ -541,7 +541,7 @@ impl StudyConfig {
             width,
             height,
             range_min_m: 500.0,
-            range_max_m: 2500.0,
+            range_max_m: 2000.0,
         };
         let train_seas = [SeaState::CALM, SeaState::WINDY];
         let test_seas = [SeaState::MODERATE, SeaState::FRESH, SeaState::CALM, SeaState::WINDY];

@@ -54,18 +54,18 @@ fn equation_6_8() {
 
 #[test]
 fn blow_bases_are_ranged_like_the_simulator_says() {
-    // A calm clip at 640×480 with three near blows; the camera moves (the
+    // A calm clip at 320×240 with three near blows; the camera moves (the
     // truth attitude's rotation is the homography) and the truth horizon
     // poses the camera for rhvm-rades.
     let spec = SimClipSpec {
         seed: 7,
         sea: SeaState::CALM,
-        frames: 150,
+        frames: 120,
         blows: 3,
-        width: 640,
-        height: 480,
-        range_min_m: 400.0,
-        range_max_m: 900.0,
+        width: 320,
+        height: 240,
+        range_min_m: 300.0,
+        range_max_m: 700.0,
     };
     let cfg = sim_clip_config(&spec).unwrap();
     let k = cfg.camera.matrix();
@@ -74,7 +74,7 @@ fn blow_bases_are_ranged_like_the_simulator_says() {
     let blows: Vec<_> = cfg.events.iter().filter(|e| e.kind == EventKind::Blow).copied().collect();
     let mut sim = ThermalSimulator::new(cfg).unwrap();
     let mut det = BlowDetector::new(All, DetectorParams::default()).unwrap().with_camera(cam);
-    let mut img = GrayImage::new(640, 480);
+    let mut img = GrayImage::new(320, 240);
     let mut prev = None;
     let mut found = Vec::new();
     let mut truths = Vec::new();
@@ -102,7 +102,7 @@ fn blow_bases_are_ranged_like_the_simulator_says() {
         let Some((d, _)) = best else { continue };
         let r = d.range_m.expect("ranged");
         let bearing = d.bearing_rad.expect("bearing");
-        // a few pixels of base error at ~10 px per metre of range slope: within 15 %
+        // a pixel or two of base error at 10–25 m of range per pixel: within 15 %
         assert!((r - b.range_m).abs() < 0.15 * b.range_m, "blow {}: {r} m vs {} m", b.id, b.range_m);
         assert!((bearing - b.bearing_rad).abs() < 0.01, "blow {}: {bearing} vs {}", b.id, b.bearing_rad);
         assert!(d.end_frame >= d.start_frame + 15);

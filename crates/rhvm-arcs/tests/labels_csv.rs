@@ -99,7 +99,8 @@ fn garbage_bytes_never_panic() {
         let mut s = String::new();
         for _ in 0..len {
             state = state.wrapping_mul(6364136223846793005).wrapping_add(1442695040888963407);
-            let c = b"0123456789,,,\n-ablowwave #x"[(state >> 59) as usize % 28];
+            let alphabet = b"0123456789,,,\n-ablowwave #x";
+            let c = alphabet[(state >> 33) as usize % alphabet.len()];
             s.push(c as char);
         }
         let _ = parse_labels_csv(&s);
