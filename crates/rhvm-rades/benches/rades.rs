@@ -1,6 +1,7 @@
 //! Per-frame cost of the RADES part of the pipeline on 1280×720: posing the
 //! camera from the horizon, the zone and ring polylines, the overlay, and the
-//! stabilising warp (with the scalar reference warp as the baseline).
+//! stabilising warp: the three-shear warp the monitor uses, the fixed-point
+//! bilinear warp, and the scalar `f64` reference warp as the baseline.
 
 #![allow(clippy::unwrap_used)]
 
@@ -28,6 +29,7 @@ struct Frame {
     rings: Vec<Ring>,
     marks: Vec<Mark>,
     warped: RgbImage,
+    warper: ShearWarper,
 }
 
 impl Frame {
@@ -44,7 +46,7 @@ impl Frame {
             inside_zone: self.zone.contains(sp.range_m, sp.bearing),
         });
         let a = stabilising_affine(horizon, 180.0);
-        warp_affine_into(src, &a, [128, 128, 128], &mut self.warped)?;
+        self.warper.warp_into(src, &a, [128, 128, 128], &mut self.warped)?;
         self.zone_pl.map_in_place(|p| a.apply(p));
         for r in &mut self.rings {
             r.polyline.map_in_place(|p| a.apply(p));
@@ -79,6 +81,7 @@ fn bench(c: &mut Criterion) {
         rings: Vec::new(),
         marks: Vec::new(),
         warped: RgbImage::new(1280, 720),
+        warper: ShearWarper::new(),
     };
     let mut g = c.benchmark_group("rades_1280x720");
     g.bench_function("frame_total", |b| b.iter(|| f.run(black_box(&src), black_box(&horizon)).unwrap()));
@@ -96,6 +99,10 @@ fn bench(c: &mut Criterion) {
     let mut dst = RgbImage::new(1280, 720);
     g.bench_function("warp_fast", |b| {
         b.iter(|| warp_affine_into(black_box(&src), &a, [128, 128, 128], &mut dst).unwrap());
+    });
+    let mut shear = ShearWarper::new();
+    g.bench_function("warp_shear", |b| {
+        b.iter(|| shear.warp_into(black_box(&src), &a, [128, 128, 128], &mut dst).unwrap());
     });
     g.sample_size(10);
     g.bench_function("warp_reference_baseline", |b| {

@@ -20,6 +20,7 @@ mod error;
 mod overlay;
 mod perspective;
 mod sea;
+mod shear;
 mod stabilise;
 mod trig;
 mod zone;
@@ -35,6 +36,7 @@ pub use overlay::{
 };
 pub use perspective::{PerspectiveCamera, PosedPerspective, attitude_from_horizon_flat, attitude_from_horizon_points};
 pub use sea::{DEFAULT_REFRACTION_K, EARTH_RADIUS_M, SeaGeometry};
+pub use shear::{SHEAR_MAX_ANGLE_RAD, ShearWarper};
 pub use stabilise::{Affine2, stabilising_affine, warp_affine_into, warp_affine_reference};
 pub use trig::{PosedTrig, TrigCamera};
 pub use zone::{
