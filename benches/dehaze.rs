@@ -36,9 +36,25 @@ fn bench_dark(c: &mut Criterion) {
             b.iter(|| ws.rgb_into(black_box(&img), patch, &mut dst));
         });
     }
+    g.bench_function("fast_gray_Disc_r7", |b| {
+        let grey = GrayImage::from_fn(1280, 720, |x, y| rhvm::core::image::Luma([img.get_pixel(x, y).0[1]]));
+        b.iter(|| ws.gray_into(black_box(&grey), Patch::disc(7), &mut dst));
+    });
     g.bench_function("band_80_rows_disc_r7", |b| {
         b.iter(|| ws.rgb_rows_into(black_box(&img), Patch::disc(7), 320..400, &mut dst));
     });
+    g.finish();
+    // Cost against the radius (the disc's chord kernel is O(r) in SIMD row
+    // minima; the square is O(1) beyond radius 24, by vHGW).
+    let mut g = c.benchmark_group("dark_channel_radius_1280x720");
+    g.sample_size(20);
+    let discs = [1, 3, 7, 11, 15, 23, 31].map(Patch::disc);
+    for patch in discs.into_iter().chain([25, 40, 80].map(Patch::square)) {
+        let name = format!("{:?}_r{}", patch.shape(), patch.radius());
+        g.bench_function(name, |b| b.iter(|| ws.rgb_into(black_box(&img), patch, &mut dst)));
+    }
+    g.finish();
+    let mut g = c.benchmark_group("dark_channel_1280x720");
     g.sample_size(10);
     g.bench_function("reference_Disc_r7", |b| b.iter(|| reference::dark_channel_rgb(black_box(&img), Patch::disc(7))));
     g.finish();
@@ -51,6 +67,7 @@ fn bench_dehaze(c: &mut Criterion) {
     g.sample_size(20);
     for (name, cfg) in [
         ("median_default", DehazeConfig::thesis()),
+        ("median_exact_s1", DehazeConfig { median_subsample: 1, ..DehazeConfig::thesis() }),
         ("min", DehazeConfig::min()),
         ("erode", DehazeConfig::erode()),
         ("guided", DehazeConfig::guided()),

@@ -13,7 +13,18 @@ fn cpu_ns() -> u64 {
         .unwrap_or(0)
 }
 
+/// `n`, or `CPU_TIMING_ITERS` if set (a few, for instruction counts under
+/// `valgrind --tool=callgrind`).
+fn iters(n: usize) -> usize {
+    std::env::var("CPU_TIMING_ITERS").ok().and_then(|v| v.parse().ok()).unwrap_or(n)
+}
+
 fn time<F: FnMut()>(name: &str, n: usize, mut f: F) {
+    // `CPU_TIMING_ONLY=<name>` runs only that kernel (for instruction counts).
+    if std::env::var("CPU_TIMING_ONLY").is_ok_and(|o| o != name) {
+        return;
+    }
+    let n = iters(n);
     let t = cpu_ns();
     let w = std::time::Instant::now();
     for _ in 0..n {
@@ -47,6 +58,7 @@ fn main() {
     let img = scene.hazy;
     for (name, cfg) in [
         ("median", rhvm_dehaze::DehazeConfig::thesis()),
+        ("median-s1", rhvm_dehaze::DehazeConfig { median_subsample: 1, ..rhvm_dehaze::DehazeConfig::thesis() }),
         ("min", rhvm_dehaze::DehazeConfig::min()),
         ("guided", rhvm_dehaze::DehazeConfig::guided()),
     ] {

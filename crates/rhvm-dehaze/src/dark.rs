@@ -198,6 +198,13 @@ fn min_in_place<T: Sample>(acc: &mut [T], src: &[T]) {
 }
 
 #[inline(always)]
+fn min_of_three<T: Sample>(dst: &mut [T], a: &[T], b: &[T], c: &[T]) {
+    for (((d, &x), &y), &z) in dst.iter_mut().zip(a).zip(b).zip(c) {
+        *d = x.min2(y).min2(z);
+    }
+}
+
+#[inline(always)]
 fn min_of_two<T: Sample>(dst: &mut [T], a: &[T], b: &[T]) {
     for ((d, &x), &y) in dst.iter_mut().zip(a).zip(b) {
         *d = x.min2(y);
@@ -218,6 +225,7 @@ pub(crate) struct Scratch<T> {
     h1: Vec<T>,
     row: Vec<T>,
     id_row: Vec<T>,
+    ring: Vec<T>,
 }
 
 /// Reusable scratch space for the dark channel and the other minimum
@@ -288,14 +296,48 @@ pub(crate) fn min_channel_rows(img: &RgbImage, s0: usize, s1: usize, out: &mut V
     tmp.clear();
     tmp.resize(3 * w, 0);
     for (src, dst) in raw[3 * w * s0..3 * w * s1].chunks_exact(3 * w).zip(out.chunks_exact_mut(w)) {
-        let n = 3 * w - 2;
-        for (((m, &a), &b), &c) in tmp[..n].iter_mut().zip(&src[..n]).zip(&src[1..n + 1]).zip(&src[2..n + 2]) {
-            *m = a.min(b).min(c);
-        }
-        for (d, m) in dst.iter_mut().zip(tmp.chunks_exact(3)) {
-            *d = m[0];
-        }
+        min_channel_row(src, dst, tmp);
     }
+}
+
+/// `dst[j] = m[3 j]`: the stride-3 gather, eight bytes at a time in `u64`
+/// registers (SWAR; about 1.6× faster than a byte loop on the x86-64
+/// baseline, which has no byte shuffle).
+#[inline(always)]
+fn gather_every_third(m: &[u8], dst: &mut [u8]) {
+    let w = dst.len();
+    let full = (w / 8).min(m.len() / 24);
+    for (d8, t) in dst[..full * 8].chunks_exact_mut(8).zip(m.chunks_exact(24)) {
+        let word = |i: usize| t.get(i..i + 8).and_then(|b| b.try_into().ok()).map_or(0, u64::from_le_bytes);
+        let (x0, x1, x2) = (word(0), word(8), word(16));
+        let o = (x0 & 0xff)
+            | ((x0 >> 16) & 0xff00)
+            | ((x0 >> 32) & 0xff_0000)
+            | ((x1 << 16) & 0xff00_0000)
+            | (x1 & 0xff_0000_0000)
+            | ((x1 >> 16) & 0xff00_0000_0000)
+            | ((x2 << 32) & 0xff_0000_0000_0000)
+            | ((x2 << 16) & 0xff00_0000_0000_0000);
+        d8.copy_from_slice(&o.to_le_bytes());
+    }
+    for (d, v) in dst[full * 8..].iter_mut().zip(m[full * 24..].iter().step_by(3)) {
+        *d = *v;
+    }
+}
+
+/// The channel minimum of one interleaved RGB row (`3 w` bytes) into `dst`
+/// (`w` bytes), with `tmp` (≥ `3 w` bytes) as scratch.
+#[inline(always)]
+fn min_channel_row(src: &[u8], dst: &mut [u8], tmp: &mut [u8]) {
+    let w = dst.len();
+    if w == 0 {
+        return;
+    }
+    let n = 3 * w - 2;
+    for (((m, &a), &b), &c) in tmp[..n].iter_mut().zip(&src[..n]).zip(&src[1..n + 1]).zip(&src[2..n + 2]) {
+        *m = a.min(b).min(c);
+    }
+    gather_every_third(&tmp[..n], dst);
 }
 
 pub(crate) fn check_finite(img: &GrayF32Image, s0: usize, s1: usize) -> Result<()> {
@@ -351,6 +393,10 @@ impl DarkChannel {
             return;
         }
         let (s0, s1) = source_rows(y0, y1, h, patch.radius());
+        if uses_chord_kernel(patch) {
+            erode_disc_rgb(img.as_raw(), w, s0, s1, y0, y1, patch, &mut self.s_u8, &mut self.tmp, dst);
+            return;
+        }
         let mut minc = std::mem::take(&mut self.minc);
         min_channel_rows(img, s0, s1, &mut minc, &mut self.tmp);
         erode_rows(&minc, w, s0, s1, y0, y1, patch, &mut self.s_u8, dst);
@@ -518,12 +564,126 @@ pub(crate) fn erode_rows<T: Sample>(
         return;
     }
     debug_assert!(s0 <= y0 && y1 <= s1 && src.len() == w * (s1 - s0) && dst.len() == w * (y1 - y0));
-    match patch.shape() {
-        PatchShape::Disc | PatchShape::Cross => erode_disc(src, w, s0, s1, y0, y1, patch, s, dst),
-        PatchShape::Square if patch.radius() <= SQUARE_CHORD_MAX_RADIUS => {
-            erode_disc(src, w, s0, s1, y0, y1, patch, s, dst);
+    if uses_chord_kernel(patch) {
+        erode_disc(src, w, s0, s1, y0, y1, patch, s, dst);
+    } else {
+        erode_square(src, w, s0, s1, y0, y1, patch.radius() as usize, s, dst);
+    }
+}
+
+/// Whether `patch` goes through the chord kernel (else separable vHGW).
+fn uses_chord_kernel(patch: Patch) -> bool {
+    patch.shape() != PatchShape::Square || patch.radius() <= SQUARE_CHORD_MAX_RADIUS
+}
+
+/// Fills the chord tables of `s` for `patch` on a `w`-wide band of `nrows`
+/// source rows: per column offset `dx ≤ rx` the class of its vertical chord,
+/// and the distinct chord half-heights, ascending. Returns `rx`.
+fn chord_classes<T: Sample>(patch: Patch, w: usize, nrows: usize, s: &mut Scratch<T>) -> usize {
+    let rx = (patch.radius() as usize).min(w - 1);
+    let ry = nrows - 1;
+    // Half-height of the vertical chord at each column offset, clipped to the
+    // rows that exist (a longer chord would see nothing more).
+    s.chord.clear();
+    s.chord.extend((0..=rx).map(|dx| (patch.chord_half_length(dx as u32).unwrap_or(0) as usize).min(ry)));
+    // Distinct heights, ascending (the chord heights fall with |dx|).
+    s.heights.clear();
+    for &c in s.chord.iter().rev() {
+        if s.heights.last() != Some(&c) {
+            s.heights.push(c);
         }
-        PatchShape::Square => erode_square(src, w, s0, s1, y0, y1, patch.radius() as usize, s, dst),
+    }
+    s.class_of.clear();
+    let heights = &s.heights;
+    s.class_of.extend(s.chord.iter().map(|c| heights.partition_point(|h| h < c)));
+    s.vbuf.clear();
+    s.vbuf.resize(s.heights.len() * w, T::IDENTITY);
+    rx
+}
+
+/// One output row (local source row `ly` of `ry + 1`) of the chord kernel:
+/// the nested vertical chord minima, then the minimum over the column
+/// offsets. `row(i)` is local source row `i`.
+#[inline(always)]
+#[allow(clippy::too_many_arguments)]
+fn chord_row<'a, T: Sample + 'a, F: Fn(usize) -> &'a [T]>(
+    ly: usize,
+    ry: usize,
+    rx: usize,
+    w: usize,
+    heights: &[usize],
+    class_of: &[usize],
+    vbuf: &mut [T],
+    row: F,
+    out: &mut [T],
+) {
+    let (mut lo, mut hi) = (ly, ly);
+    for (ci, &hk) in heights.iter().enumerate() {
+        let nlo = ly.saturating_sub(hk);
+        let nhi = (ly + hk).min(ry);
+        let (before, rest) = vbuf.split_at_mut(ci * w);
+        let vk = &mut rest[..w];
+        let mut todo = (nlo..lo).chain(hi + 1..=nhi);
+        if ci == 0 {
+            vk.copy_from_slice(row(ly));
+        } else {
+            // Usually two new rows (one each end): one fused pass.
+            let prev = &before[(ci - 1) * w..][..w];
+            match (todo.next(), todo.next()) {
+                (None, _) => vk.copy_from_slice(prev),
+                (Some(a), None) => min_of_two(vk, prev, row(a)),
+                (Some(a), Some(b)) => min_of_three(vk, prev, row(a), row(b)),
+            }
+        }
+        for i in todo {
+            min_in_place(vk, row(i));
+        }
+        (lo, hi) = (nlo, nhi);
+    }
+    let v = |dx: usize| &vbuf[class_of[dx] * w..][..w];
+    out.copy_from_slice(v(0));
+    if w <= 2 * rx + 1 {
+        for dx in 1..=rx {
+            let vd = v(dx);
+            min_in_place(&mut out[..w - dx], &vd[dx..]);
+            min_in_place(&mut out[dx..], &vd[..w - dx]);
+        }
+        return;
+    }
+    // The rx pixels at each end (offsets clipped), one offset at a time.
+    for dx in 1..=rx {
+        let vd = v(dx);
+        for x in (0..rx).chain(w - rx..w) {
+            let mut m = out[x];
+            if x + dx < w {
+                m = m.min2(vd[x + dx]);
+            }
+            if x >= dx {
+                m = m.min2(vd[x - dx]);
+            }
+            out[x] = m;
+        }
+    }
+    // The interior [rx, w − rx): offsets ±dx and ±(dx + 1) fused in one pass
+    // (one load and store of the output row per two offsets).
+    let n = w - 2 * rx;
+    let mut dx = 1;
+    while dx < rx {
+        let (va, vb) = (v(dx), v(dx + 1));
+        let o = &mut out[rx..rx + n];
+        let (a1, a2) = (&va[rx + dx..rx + dx + n], &va[rx - dx..rx - dx + n]);
+        let (b1, b2) = (&vb[rx + dx + 1..rx + dx + 1 + n], &vb[rx - dx - 1..rx - dx - 1 + n]);
+        for ((((o, &p), &q), &r), &s) in o.iter_mut().zip(a1).zip(a2).zip(b1).zip(b2) {
+            *o = o.min2(p).min2(q).min2(r).min2(s);
+        }
+        dx += 2;
+    }
+    if dx == rx {
+        let va = v(dx);
+        let o = &mut out[rx..rx + n];
+        for ((o, &p), &q) in o.iter_mut().zip(&va[rx + dx..rx + dx + n]).zip(&va[rx - dx..rx - dx + n]) {
+            *o = o.min2(p).min2(q);
+        }
     }
 }
 
@@ -539,59 +699,57 @@ fn erode_disc<T: Sample>(
     s: &mut Scratch<T>,
     dst: &mut [T],
 ) {
-    let nrows = s1 - s0;
-    let r = patch.radius() as usize;
-    let rx = r.min(w - 1);
-    let ry = nrows - 1;
-    // Half-height of the vertical chord at each column offset, clipped to the
-    // rows that exist (a longer chord would see nothing more).
-    s.chord.clear();
-    s.chord.extend((0..=rx).map(|dx| (patch.chord_half_length(dx as u32).unwrap_or(0) as usize).min(ry)));
-    // Distinct heights, ascending (the chord heights fall with |dx|).
-    s.heights.clear();
-    for &c in s.chord.iter().rev() {
-        if s.heights.last() != Some(&c) {
-            s.heights.push(c);
-        }
-    }
-    s.class_of.clear();
-    {
-        let heights = &s.heights;
-        s.class_of.extend(s.chord.iter().map(|c| heights.partition_point(|h| h < c)));
-    }
-    let k = s.heights.len();
-    s.vbuf.clear();
-    s.vbuf.resize(k * w, T::IDENTITY);
+    let ry = s1 - s0 - 1;
+    let rx = chord_classes(patch, w, s1 - s0, s);
     let row = |i: usize| &src[i * w..(i + 1) * w];
     for (y, out) in (y0..y1).zip(dst.chunks_exact_mut(w)) {
-        let ly = y - s0;
-        let (mut lo, mut hi) = (ly, ly);
-        for ci in 0..k {
-            let hk = s.heights[ci];
-            let nlo = ly.saturating_sub(hk);
-            let nhi = (ly + hk).min(ry);
-            let (before, rest) = s.vbuf.split_at_mut(ci * w);
-            let vk = &mut rest[..w];
-            let mut todo = (nlo..lo).chain(hi + 1..=nhi);
-            if ci == 0 {
-                vk.copy_from_slice(row(ly));
-            } else if let Some(first) = todo.next() {
-                min_of_two(vk, &before[(ci - 1) * w..], row(first));
-            } else {
-                vk.copy_from_slice(&before[(ci - 1) * w..]);
-            }
-            for i in todo {
-                min_in_place(vk, row(i));
-            }
-            (lo, hi) = (nlo, nhi);
-        }
-        out.copy_from_slice(&s.vbuf[s.class_of[0] * w..][..w]);
-        for dx in 1..=rx {
-            let v = &s.vbuf[s.class_of[dx] * w..][..w];
-            min_in_place(&mut out[..w - dx], &v[dx..]);
-            min_in_place(&mut out[dx..], &v[..w - dx]);
-        }
+        chord_row(y - s0, ry, rx, w, &s.heights, &s.class_of, &mut s.vbuf, row, out);
     }
+}
+
+/// The chord kernel straight from interleaved RGB rows `[s0, s1)` (`rgb`
+/// holds the whole image): the channel minimum of each source row is
+/// computed once, when the window first reaches it, into a ring of
+/// `2 h + 1` rows (`h` the largest chord half-height) that stays in the L1
+/// cache, instead of a full-frame plane.
+#[allow(clippy::too_many_arguments)]
+fn erode_disc_rgb(
+    rgb: &[u8],
+    w: usize,
+    s0: usize,
+    s1: usize,
+    y0: usize,
+    y1: usize,
+    patch: Patch,
+    s: &mut Scratch<u8>,
+    tmp: &mut Vec<u8>,
+    dst: &mut [u8],
+) {
+    let ry = s1 - s0 - 1;
+    let rx = chord_classes(patch, w, s1 - s0, s);
+    let hmax = s.heights.last().copied().unwrap_or(0);
+    let n = 2 * hmax + 1;
+    let mut ring = std::mem::take(&mut s.ring);
+    ring.clear();
+    ring.resize(n * w, u8::IDENTITY);
+    tmp.clear();
+    tmp.resize(3 * w, 0);
+    // Next local source row to convert.
+    let mut next = (y0 - s0).saturating_sub(hmax);
+    for (y, out) in (y0..y1).zip(dst.chunks_exact_mut(w)) {
+        let ly = y - s0;
+        let need = (ly + hmax).min(ry);
+        while next <= need {
+            let slot = next % n;
+            let g = s0 + next;
+            min_channel_row(&rgb[3 * w * g..3 * w * (g + 1)], &mut ring[slot * w..(slot + 1) * w], tmp);
+            next += 1;
+        }
+        let ring_ref = &ring[..];
+        let row = |i: usize| &ring_ref[(i % n) * w..(i % n + 1) * w];
+        chord_row(ly, ry, rx, w, &s.heights, &s.class_of, &mut s.vbuf, row, out);
+    }
+    s.ring = ring;
 }
 
 /// One-dimensional van Herk / Gil-Werman running minimum of half-width `hw`

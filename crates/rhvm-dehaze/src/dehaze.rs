@@ -3,7 +3,7 @@
 use crate::dark::{DarkChannel, Patch, PatchShape, erode_rows};
 use crate::density::haze_density;
 use crate::error::{DehazeError, Result};
-use crate::guided::{GuidedScratch, fast_guided_filter};
+use crate::guided::{GuidedScratch, fast_guided_filter_rgb};
 use crate::median::{MedianScratch, median_square_u8};
 use rhvm_core::{GrayF32Image, GrayImage, Horizon, RgbImage};
 
@@ -73,6 +73,13 @@ pub struct DehazeConfig {
     /// for the atmospheric light (robust variant) or measured for the haze
     /// density.
     pub horizon_margin: f32,
+    /// Subsampling factor `s ≥ 1` of the median transmission (eq. 5.7): the
+    /// median is taken on every `s`-th pixel of every `s`-th row, over the
+    /// square of radius `round(r / s)`, and the transmission is bilinearly
+    /// upsampled, as the fast guided filter of He & Sun (2015) does for its
+    /// coefficients; 1 = the exact full-resolution median. Ignored by the
+    /// min method.
+    pub median_subsample: u32,
 }
 
 impl Default for DehazeConfig {
@@ -82,6 +89,10 @@ impl Default for DehazeConfig {
 }
 
 impl DehazeConfig {
+    /// The default [`DehazeConfig::median_subsample`]: see `docs/dehaze.md`
+    /// for its speed and its effect on PSNR and transmission error.
+    pub const MEDIAN_SUBSAMPLE: u32 = 3;
+
     /// The thesis's adopted method (median dark channel + brightness
     /// correction, §5.1.1).
     #[must_use]
@@ -95,6 +106,7 @@ impl DehazeConfig {
             t0: 0.3,
             top_fraction: 0.001,
             horizon_margin: 2.0,
+            median_subsample: Self::MEDIAN_SUBSAMPLE,
         }
     }
 
@@ -138,6 +150,9 @@ impl DehazeConfig {
         }
         if !(self.horizon_margin.is_finite() && self.horizon_margin >= 0.0) {
             return bad("horizon_margin", self.horizon_margin, "the margin must be finite and ≥ 0");
+        }
+        if self.median_subsample == 0 {
+            return bad("median_subsample", 0.0, "the subsampling factor must be ≥ 1");
         }
         if let Refinement::Guided { eps, subsample, .. } = self.refinement {
             if !(eps.is_finite() && eps > 0.0) {
@@ -223,30 +238,34 @@ fn atmospheric_light_with(
         limits.iter_mut().for_each(|l| *l = h);
     }
     let limits = &limits[..];
-    let lim = |x: u32| limits[x as usize];
     let n: u64 = if use_limit { above } else { u64::from(w) * u64::from(h) };
     let n_top = ((n as f64 * f64::from(top_fraction)).ceil() as u64).clamp(1, n);
     let dk: &[u8] = dark.as_raw();
     let wu = w as usize;
-    // Rows [0, lim(x)) of each column; the horizon is a line, so a row is
-    // searched over a prefix or suffix of columns: test per pixel against the
-    // limit of its column, computed once per column per row only where
-    // needed (cheap: one multiply-add).
-    let mut hist = [0u64; 256];
+    // Columns searched in row y: {x : y < limit(x)}. The limits come from a
+    // line, so they are monotone in x and the set is a prefix (limits
+    // falling) or a suffix (rising) of the row.
+    let falling = limits.first() >= limits.last();
+    let cols = |y: u32| -> (usize, usize) {
+        if falling { (0, limits.partition_point(|&l| l > y)) } else { (limits.partition_point(|&l| l <= y), wu) }
+    };
+    // Histogram of the searched dark channel, four interleaved counters (no
+    // store-to-load stall on runs of equal values).
+    let mut hist4 = [[0u32; 256]; 4];
     for y in 0..h {
-        let row = &dk[y as usize * wu..(y as usize + 1) * wu];
-        if horizon.is_none() || !use_limit {
-            for &d in row {
-                hist[usize::from(d)] += 1;
-            }
-        } else {
-            for (x, &d) in row.iter().enumerate() {
-                if y < lim(x as u32) {
-                    hist[usize::from(d)] += 1;
-                }
+        let (x0, x1) = cols(y);
+        let row = &dk[y as usize * wu + x0..y as usize * wu + x1];
+        let mut quads = row.chunks_exact(4);
+        for q in &mut quads {
+            for (hk, &d) in hist4.iter_mut().zip(q) {
+                hk[usize::from(d)] += 1;
             }
         }
+        for &d in quads.remainder() {
+            hist4[0][usize::from(d)] += 1;
+        }
     }
+    let hist: [u64; 256] = std::array::from_fn(|v| hist4.iter().map(|hk| u64::from(hk[v])).sum());
     // Threshold value v: all pixels above v, then pixels equal to v in raster
     // order until n_top are taken.
     let mut above_v = 0u64;
@@ -255,25 +274,27 @@ fn atmospheric_light_with(
         above_v += hist[v];
         v -= 1;
     }
+    let v = v as u8;
     let mut ties_left = n_top - above_v;
     let px: &[u8] = img.as_raw();
     let mut best = (-1i32, [0u8; 3]);
     for y in 0..h {
-        for x in 0..w {
-            if y >= lim(x) {
+        let (x0, x1) = cols(y);
+        let base = y as usize * wu;
+        for (x, &d) in dk[base + x0..base + x1].iter().enumerate() {
+            if d < v {
                 continue;
             }
-            let i = y as usize * wu + x as usize;
-            let d = usize::from(dk[i]);
             let take = if d > v {
                 true
-            } else if d == v && ties_left > 0 {
+            } else if ties_left > 0 {
                 ties_left -= 1;
                 true
             } else {
                 false
             };
             if take {
+                let i = base + x0 + x;
                 let p = [px[3 * i], px[3 * i + 1], px[3 * i + 2]];
                 let s = i32::from(p[0]) + i32::from(p[1]) + i32::from(p[2]);
                 if s > best.0 {
@@ -283,6 +304,85 @@ fn atmospheric_light_with(
         }
     }
     Ok(best.1.map(f32::from))
+}
+
+/// The recovery (eq. 5.6) in 16-bit lanes, for `t0 ≥ 0.25`: per 64-pixel
+/// block the gains `k = 2^13 / max(t, t0) ≤ 2^15` are spread over the 192
+/// interleaved bytes, then `J = A + ((I − A)·2^7·k / 2^16 + 8) / 2^4` is one
+/// multiply-high per byte, which the compiler vectorises (the 32-bit product
+/// of the general path does not vectorise on the x86-64 baseline). `t = 1`
+/// gives `J = I` exactly.
+fn recover_i16(img: &[u8], t: &[f32], a: [f32; 3], t0: f32, out: &mut [u8]) {
+    const B: usize = 64;
+    let ai: [i16; 3] = a.map(|c| c.round().clamp(0.0, 255.0) as i16);
+    let a3: [i16; 3 * B] = std::array::from_fn(|j| ai[j % 3]);
+    let mut k3 = [0i16; 3 * B];
+    let gain = |t: f32| (8192.0 / t.max(t0)).min(32767.0) as i16;
+    for ((oc, ic), tc) in out.chunks_mut(3 * B).zip(img.chunks(3 * B)).zip(t.chunks(B)) {
+        for (k, &t) in k3.chunks_exact_mut(3).zip(tc) {
+            k.fill(gain(t));
+        }
+        for (((o, &i), &k), &a) in oc.iter_mut().zip(ic).zip(&k3).zip(&a3) {
+            let x = (i16::from(i) - a) << 7;
+            let m = ((i32::from(x) * i32::from(k)) >> 16) as i16;
+            *o = (a + ((m + 8) >> 4)).clamp(0, 255) as u8;
+        }
+    }
+}
+
+/// Column tables and a row buffer of [`upsample_bilinear`].
+#[derive(Debug, Clone, Default)]
+struct Upsample {
+    x0: Vec<usize>,
+    x1: Vec<usize>,
+    fx: Vec<f32>,
+    row: Vec<f32>,
+}
+
+/// Bilinear upsampling of `src` (`ws × hs`, sample `(i, j)` at full-size
+/// pixel `(s i, s j)`) to `w × h` into `dst`; beyond the last sample the
+/// value is held.
+#[allow(clippy::too_many_arguments)]
+fn upsample_bilinear(
+    src: &[f32],
+    ws: usize,
+    hs: usize,
+    s: usize,
+    w: usize,
+    h: usize,
+    up: &mut Upsample,
+    dst: &mut GrayF32Image,
+) {
+    let inv = 1.0 / s as f32;
+    let split = |x: usize, n: usize| {
+        let i = (x / s).min(n - 1);
+        let f = if i + 1 < n { (x - i * s) as f32 * inv } else { 0.0 };
+        (i, (i + 1).min(n - 1), f)
+    };
+    up.x0.clear();
+    up.x1.clear();
+    up.fx.clear();
+    for x in 0..w {
+        let (i0, i1, f) = split(x, ws);
+        up.x0.push(i0);
+        up.x1.push(i1);
+        up.fx.push(f);
+    }
+    up.row.clear();
+    up.row.resize(ws, 0.0);
+    let out: &mut [f32] = dst;
+    for (y, orow) in out.chunks_exact_mut(w).enumerate().take(h) {
+        let (j0, j1, fy) = split(y, hs);
+        let (r0, r1) = (&src[j0 * ws..(j0 + 1) * ws], &src[j1 * ws..(j1 + 1) * ws]);
+        for ((v, &a), &b) in up.row.iter_mut().zip(r0).zip(r1) {
+            *v = a + (b - a) * fy;
+        }
+        let row = &up.row[..];
+        for (((o, &i0), &i1), &f) in orow.iter_mut().zip(&up.x0).zip(&up.x1).zip(&up.fx) {
+            let (a, b) = (row[i0], row[i1]);
+            *o = a + (b - a) * f;
+        }
+    }
 }
 
 fn same_size(what: &'static str, got: (u32, u32), want: (u32, u32)) -> Result<()> {
@@ -324,9 +424,10 @@ pub struct Dehazer {
     dark: GrayImage,
     norm: Vec<u8>,
     tq: Vec<u8>,
+    tcoarse: Vec<f32>,
+    up: Upsample,
     t: GrayF32Image,
     tref: Vec<f32>,
-    guide: Vec<f32>,
     med: MedianScratch,
     gs: GuidedScratch,
     limits: Vec<u32>,
@@ -345,9 +446,10 @@ impl Dehazer {
             dark: GrayImage::new(0, 0),
             norm: Vec::new(),
             tq: Vec::new(),
+            tcoarse: Vec::new(),
+            up: Upsample::default(),
             t: GrayF32Image::new(0, 0),
             tref: Vec::new(),
-            guide: Vec::new(),
             med: MedianScratch::default(),
             gs: GuidedScratch::default(),
             limits: Vec::new(),
@@ -416,11 +518,35 @@ impl Dehazer {
         // min_c I_c / A_c on the 0–255 scale, through one table per channel.
         let lut: [[u8; 256]; 3] =
             std::array::from_fn(|c| std::array::from_fn(|v| (v as f32 * 255.0 / a[c]).round().min(255.0) as u8));
-        self.norm.clear();
-        self.norm.resize(wu * hu, 0);
-        for (n, p) in self.norm.iter_mut().zip(img.as_raw().chunks_exact(3)) {
-            *n = lut[0][usize::from(p[0])].min(lut[1][usize::from(p[1])]).min(lut[2][usize::from(p[2])]);
+        let norm_of =
+            |p: &[u8]| lut[0][usize::from(p[0])].min(lut[1][usize::from(p[1])]).min(lut[2][usize::from(p[2])]);
+        // t̃ = 1 − ω (1 − t) + p (eqs. 5.8, 5.9), clamped to [0, 1].
+        let (omega, p) = (self.config.omega, self.config.p);
+        let tlut: [f32; 256] = std::array::from_fn(|q| (1.0 - omega * q as f32 / 255.0 + p).clamp(0.0, 1.0));
+        if self.t.dimensions() != (w, h) {
+            self.t = GrayF32Image::new(w, h);
         }
+        let s = self.config.median_subsample.max(1) as usize;
+        let r = self.config.patch.radius() as usize;
+        if self.config.transmission == TransmissionMethod::Median && s > 1 && wu > 0 && hu > 0 {
+            // The median on every s-th pixel of every s-th row, then bilinear
+            // upsampling of t̃ (exact at the sample points).
+            let (ws, hs) = (wu.div_ceil(s), hu.div_ceil(s));
+            let raw: &[u8] = img.as_raw();
+            self.norm.clear();
+            for row in raw.chunks_exact(3 * wu).step_by(s) {
+                self.norm.extend(row.chunks_exact(3).step_by(s).map(norm_of));
+            }
+            self.tq.clear();
+            self.tq.resize(ws * hs, 0);
+            median_square_u8(&self.norm, ws, hs, (r + s / 2) / s, &mut self.med, &mut self.tq);
+            self.tcoarse.clear();
+            self.tcoarse.extend(self.tq.iter().map(|&q| tlut[usize::from(q)]));
+            upsample_bilinear(&self.tcoarse, ws, hs, s, wu, hu, &mut self.up, &mut self.t);
+            return Ok(());
+        }
+        self.norm.clear();
+        self.norm.extend(img.as_raw().chunks_exact(3).map(norm_of));
         self.tq.clear();
         self.tq.resize(wu * hu, 0);
         match self.config.transmission {
@@ -428,14 +554,8 @@ impl Dehazer {
                 erode_rows(&self.norm, wu, 0, hu, 0, hu, self.config.patch, &mut self.dc.s_u8, &mut self.tq);
             }
             TransmissionMethod::Median => {
-                median_square_u8(&self.norm, wu, hu, self.config.patch.radius() as usize, &mut self.med, &mut self.tq);
+                median_square_u8(&self.norm, wu, hu, r, &mut self.med, &mut self.tq);
             }
-        }
-        // t̃ = 1 − ω (1 − t) + p (eqs. 5.8, 5.9), clamped to [0, 1].
-        let (omega, p) = (self.config.omega, self.config.p);
-        let tlut: [f32; 256] = std::array::from_fn(|q| (1.0 - omega * q as f32 / 255.0 + p).clamp(0.0, 1.0));
-        if self.t.dimensions() != (w, h) {
-            self.t = GrayF32Image::new(w, h);
         }
         for (t, &q) in self.t.iter_mut().zip(&self.tq) {
             *t = tlut[usize::from(q)];
@@ -461,26 +581,21 @@ impl Dehazer {
                 self.t.copy_from_slice(&self.tref);
             }
             Refinement::Guided { radius, eps, subsample } => {
-                self.guide.clear();
-                self.guide.extend(
-                    img.as_raw().chunks_exact(3).map(|p| (f32::from(p[0]) + f32::from(p[1]) + f32::from(p[2])) / 765.0),
-                );
                 self.tref.clear();
                 self.tref.resize(wu * hu, 0.0);
-                fast_guided_filter(
-                    &self.guide,
+                fast_guided_filter_rgb(
+                    img.as_raw(),
                     self.t.as_raw(),
                     wu,
                     hu,
                     radius as usize,
                     eps,
                     subsample as usize,
+                    (0.0, 1.0),
                     &mut self.gs,
                     &mut self.tref,
                 );
-                for (t, &r) in self.t.iter_mut().zip(&self.tref) {
-                    *t = r.clamp(0.0, 1.0);
-                }
+                self.t.copy_from_slice(&self.tref);
             }
         }
         Ok(())
@@ -499,8 +614,14 @@ impl Dehazer {
         }
         let t0 = self.config.t0;
         // Fixed point: J = A + (I − A)·k with k = 2^16 / max(t, t0) ≤ 2^16/t0.
+        let out: &mut [u8] = dst;
+        if t0 >= 0.25 {
+            recover_i16(img.as_raw(), self.t.as_raw(), a, t0, out);
+            return Ok(());
+        }
+        // Fixed point: J = A + (I − A)·k with k = 2^16 / max(t, t0).
         let ai: [i32; 3] = a.map(|c| c.round() as i32);
-        for ((o, i), &t) in dst.chunks_exact_mut(3).zip(img.as_raw().chunks_exact(3)).zip(self.t.as_raw()) {
+        for ((o, i), &t) in out.chunks_exact_mut(3).zip(img.as_raw().chunks_exact(3)).zip(self.t.as_raw()) {
             let k = (65536.0 / t.max(t0)) as i32;
             for c in 0..3 {
                 let v = ai[c] + (((i32::from(i[c]) - ai[c]) * k + 32768) >> 16);
@@ -542,4 +663,68 @@ pub fn dehaze(img: &RgbImage, config: DehazeConfig, horizon: Option<&Horizon>) -
     let mut out = RgbImage::new(0, 0);
     let report = dz.dehaze_into(img, horizon, &mut out)?;
     Ok((out, report))
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::median::median_square_reference;
+
+    #[test]
+    fn subsampled_median_transmission_is_the_sample_median_upsampled() {
+        let (w, h) = (61u32, 38u32);
+        let img = RgbImage::from_fn(w, h, |x, y| {
+            let v = ((x * 37 + y * 91 + x * y * 13) % 251) as u8;
+            image::Rgb([v, v / 2 + 60, 255 - v])
+        });
+        let a = [230.0f32, 220.0, 240.0];
+        let norm_px = |x: u32, y: u32| {
+            let p = img.get_pixel(x, y).0;
+            (0..3).map(|c| (f32::from(p[c]) * 255.0 / a[c]).round().min(255.0) as u8).min().unwrap()
+        };
+        let tl = |q: u8| (1.0 - 0.85 * f32::from(q) / 255.0 + 0.25).clamp(0.0, 1.0);
+        for s in [2u32, 3, 4, 7] {
+            let mut dz = Dehazer::new(DehazeConfig { median_subsample: s, ..DehazeConfig::thesis() }).unwrap();
+            dz.transmission(&img, a).unwrap();
+            let t = dz.transmission_map();
+            let (ws, hs) = (w.div_ceil(s), h.div_ceil(s));
+            let coarse: Vec<u8> =
+                (0..hs).flat_map(|j| (0..ws).map(move |i| (i, j))).map(|(i, j)| norm_px(s * i, s * j)).collect();
+            let su = s as usize;
+            let med = median_square_reference(&coarse, ws as usize, hs as usize, (7 + su / 2) / su);
+            let tc = |i: u32, j: u32| tl(med[(j.min(hs - 1) * ws + i.min(ws - 1)) as usize]);
+            for y in 0..h {
+                for x in 0..w {
+                    let v = t.get_pixel(x, y).0[0];
+                    let (i, j) = (x / s, y / s);
+                    if x % s == 0 && y % s == 0 {
+                        assert_eq!(v, tc(i, j), "s {s} ({x}, {y})");
+                    }
+                    let n = [tc(i, j), tc(i + 1, j), tc(i, j + 1), tc(i + 1, j + 1)];
+                    let (lo, hi) = n.iter().fold((f32::MAX, f32::MIN), |(l, u), &q| (l.min(q), u.max(q)));
+                    assert!(v >= lo - 1e-6 && v <= hi + 1e-6, "s {s} ({x}, {y}): {v} not in [{lo}, {hi}]");
+                }
+            }
+        }
+    }
+
+    #[test]
+    fn the_16_bit_recovery_equals_the_32_bit_one_within_one_level() {
+        let img = RgbImage::from_fn(97, 5, |x, y| image::Rgb([(x * 2) as u8, (255 - x * 2) as u8, (y * 50) as u8]));
+        let t: Vec<f32> = (0..97 * 5).map(|i| (0.2 + (i % 83) as f32 / 100.0).min(1.0)).collect();
+        let a = [201.0, 190.4, 230.0];
+        let mut fast = vec![0u8; 97 * 5 * 3];
+        recover_i16(img.as_raw(), &t, a, 0.3, &mut fast);
+        let ai = a.map(|c| c.round() as i32);
+        for (i, (p, &tt)) in img.as_raw().chunks_exact(3).zip(&t).enumerate() {
+            let k = (65536.0 / tt.max(0.3)) as i32;
+            for c in 0..3 {
+                let want = (ai[c] + (((i32::from(p[c]) - ai[c]) * k + 32768) >> 16)).clamp(0, 255);
+                assert!((i32::from(fast[3 * i + c]) - want).abs() <= 1, "{i} {c}");
+                if tt == 1.0 {
+                    assert_eq!(fast[3 * i + c], p[c]);
+                }
+            }
+        }
+    }
 }

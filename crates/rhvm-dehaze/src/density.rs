@@ -6,26 +6,37 @@ use rhvm_core::{GrayImage, Horizon};
 /// The density above which a frame is hazy enough to dehaze.
 ///
 /// Calibrated on 200 frames of the `rhvm-sim` presets (see
-/// `docs/dehaze.md`): it lies between the largest density of the clear
-/// presets (0.296) and the smallest of the foggy ones (0.298).
-pub const HAZE_THRESHOLD: f32 = 0.297;
+/// `docs/dehaze.md`): midway between the largest density of the clear
+/// presets and the smallest of the foggy ones.
+pub const HAZE_THRESHOLD: f32 = 0.434;
 
-/// Height of the band of far sea measured by [`haze_density`], as a fraction
-/// of the image height.
-pub const DENSITY_BAND_FRACTION: f32 = 0.03;
+/// Height of each of the two bands (sky above the horizon, sea below it)
+/// compared by [`haze_density`], as a fraction of the image height.
+pub const DENSITY_BAND_FRACTION: f32 = 0.02;
 
-/// The haze density of a frame: the mean of the dark channel divided by the
-/// darkest component of the atmospheric light, over the far sea (the band of
-/// rows from `margin` pixels below the horizon down to
-/// [`DENSITY_BAND_FRACTION`] of the image height below it), or over the
-/// whole image when no horizon is known or the band is outside the frame,
-/// clamped to `[0, 1]`. The far sea is where haze shows first (transmission
-/// falls with range), and where the horizon detector needs contrast.
+/// Extra gap in pixels between the horizon and the sky band, beyond the
+/// margin: the dark channel's patch (radius 7 by default) would otherwise
+/// reach across the horizon and mix sea into the sky band.
+pub const DENSITY_SKY_GAP: f32 = 8.0;
+
+/// The haze density of a frame from its dark channel: one minus the
+/// apparent contrast of the horizon, `1 − |S − B| / min_c A_c`, where `S`
+/// is the mean dark channel of the band of sky just above the horizon and
+/// `B` that of the band of far sea just below it (each
+/// [`DENSITY_BAND_FRACTION`] of the image height, `margin` pixels from the
+/// line, the sky band a further [`DENSITY_SKY_GAP`] away), clamped to
+/// `[0, 1]`.
 ///
-/// Under the haze model `I = J t + A (1 − t)` with the dark channel prior
-/// (`J_dark ≈ 0`) and a grey A, this is the mean of `1 − t`: the share of
-/// the light that is haze. A clear sea scores low (waves and swell shadows
-/// are dark); fog scores high.
+/// This is Koschmieder's law of contrast attenuation (the visibility
+/// meters' principle): the intrinsic contrast `C₀` of the sky against the
+/// sea at the horizon is seen as `C = C₀ t` through the air of
+/// transmission `t`, so with `C₀ ≈ 1` the density is the haze share `1 − t`
+/// at the range of the horizon, where fog shows first. Unlike the mean of
+/// the dark channel it does not depend on the colour of the sea.
+///
+/// When no horizon is known, or one of the bands is outside the frame, the
+/// contrast is taken over the whole frame instead: the spread between the
+/// 90th and the 10th percentile of the dark channel.
 ///
 /// # Errors
 /// [`DehazeError::Empty`] for an empty image, [`DehazeError::InvalidParameter`] if A is not
@@ -47,36 +58,67 @@ pub fn haze_density(dark: &GrayImage, a: [f32; 3], horizon: Option<&Horizon>, ma
         });
     }
     let (w, h) = dark.dimensions();
-    let raw: &[u8] = dark.as_raw();
-    let band = f64::from(DENSITY_BAND_FRACTION) * f64::from(h);
-    let (mut sum, mut n) = (0u64, 0u64);
-    for y in 0..h {
-        let row = &raw[(y * w) as usize..((y + 1) * w) as usize];
-        match horizon {
-            None => {
-                sum += row.iter().map(|&v| u64::from(v)).sum::<u64>();
-                n += u64::from(w);
-            }
-            Some(hz) => {
-                let yf = f64::from(y);
-                for (x, &v) in row.iter().enumerate() {
-                    let below = yf - hz.y_at(x as f64) - f64::from(margin);
-                    if below > 0.0 && below <= band {
-                        sum += u64::from(v);
-                        n += 1;
-                    }
-                }
-            }
-        }
-    }
-    if n == 0 {
-        if horizon.is_some() && w > 0 && h > 0 {
-            // The horizon is below the frame: no sea in view, measure it all.
-            return haze_density(dark, a, None, margin);
-        }
+    if w == 0 || h == 0 {
         return Err(DehazeError::Empty("haze density"));
     }
-    Ok((sum as f32 / n as f32 / amin).clamp(0.0, 1.0))
+    let raw: &[u8] = dark.as_raw();
+    let contrast = match horizon.and_then(|hz| horizon_contrast(raw, w as usize, h as usize, hz, margin)) {
+        Some(c) => c,
+        None => {
+            let mut hist = [0u32; 256];
+            for &v in raw {
+                hist[usize::from(v)] += 1;
+            }
+            let q = |f: f64| {
+                let k = (f * (raw.len() - 1) as f64).round() as u64;
+                let mut acc = 0u64;
+                hist.iter().position(|&c| {
+                    acc += u64::from(c);
+                    acc > k
+                })
+            };
+            let (lo, hi) = (q(0.1).unwrap_or(0), q(0.9).unwrap_or(0));
+            (hi as f64 - lo as f64).abs()
+        }
+    };
+    Ok((1.0 - contrast / f64::from(amin)).clamp(0.0, 1.0) as f32)
+}
+
+/// `|S − B|` of [`haze_density`], or `None` if a band is empty.
+fn horizon_contrast(raw: &[u8], w: usize, h: usize, hz: &Horizon, margin: f32) -> Option<f64> {
+    let band = (f64::from(DENSITY_BAND_FRACTION) * h as f64).max(1.0);
+    let (m, gap) = (f64::from(margin), f64::from(DENSITY_SKY_GAP));
+    let (mut sky, mut ns, mut sea, mut nb) = (0u64, 0u64, 0u64, 0u64);
+    let (y0, slope) = (hz.y_left, hz.slope());
+    for x in 0..w {
+        let yh = y0 + slope * x as f64;
+        if !yh.is_finite() {
+            return None;
+        }
+        // Sky rows: yh − m − gap − band ≤ y < yh − m − gap; sea rows: yh + m < y ≤ yh + m + band.
+        let rows = |lo: f64, hi: f64| -> std::ops::Range<usize> {
+            let a = lo.ceil().clamp(0.0, h as f64) as usize;
+            let b = hi.ceil().clamp(0.0, h as f64) as usize;
+            a..b.max(a)
+        };
+        for y in rows(yh - m - gap - band, yh - m - gap) {
+            sky += u64::from(raw[y * w + x]);
+            ns += 1;
+        }
+        let sea_rows = {
+            let a = ((yh + m).floor() + 1.0).clamp(0.0, h as f64) as usize;
+            let b = ((yh + m + band).floor() + 1.0).clamp(0.0, h as f64) as usize;
+            a..b.max(a)
+        };
+        for y in sea_rows {
+            sea += u64::from(raw[y * w + x]);
+            nb += 1;
+        }
+    }
+    if ns == 0 || nb == 0 {
+        return None;
+    }
+    Some((sky as f64 / ns as f64 - sea as f64 / nb as f64).abs())
 }
 
 /// Whether a frame of this haze density should be dehazed (a single-frame
@@ -101,7 +143,7 @@ pub struct HazeDecisionConfig {
 
 impl Default for HazeDecisionConfig {
     fn default() -> Self {
-        Self { on: HAZE_THRESHOLD + 0.005, off: HAZE_THRESHOLD - 0.005, smoothing: 0.2 }
+        Self { on: HAZE_THRESHOLD + 0.02, off: HAZE_THRESHOLD - 0.02, smoothing: 0.2 }
     }
 }
 
@@ -207,9 +249,9 @@ mod tests {
     use super::*;
 
     #[test]
-    fn density_is_measured_below_the_horizon() {
-        // Bright sky (200) in rows 0..50, far sea (40) in rows 50..60, near
-        // sea (20) below.
+    fn density_is_one_minus_the_horizon_contrast() {
+        // Sky (200) in rows 0..50, far sea (40) in rows 50..60, near sea (20)
+        // below; 100 rows, so each band is 2 rows.
         let dark = GrayImage::from_fn(8, 100, |_, y| {
             image::Luma([if y < 50 {
                 200
@@ -219,16 +261,23 @@ mod tests {
                 20
             }])
         });
+        let a = [200.0, 210.0, 220.0];
         let hz = Horizon::new(49.5, 49.5, 8).unwrap();
-        let d = haze_density(&dark, [200.0, 210.0, 220.0], Some(&hz), 0.0).unwrap();
-        assert!((d - 0.2).abs() < 1e-6, "{d}");
-        let all = haze_density(&dark, [200.0, 210.0, 220.0], None, 0.0).unwrap();
-        assert!((all - (50.0 * 200.0 + 10.0 * 40.0 + 40.0 * 20.0) / 100.0 / 200.0).abs() < 1e-6);
+        // Sky band rows 40, 41 (200), sea band rows 50, 51 (40).
+        let d = haze_density(&dark, a, Some(&hz), 0.0).unwrap();
+        assert!((d - (1.0 - 160.0 / 200.0)).abs() < 1e-6, "{d}");
+        // Fog: the sea band takes the sky's value, no contrast.
+        let fog = GrayImage::from_fn(8, 100, |_, y| image::Luma([if y < 60 { 200 } else { 20 }]));
+        assert_eq!(haze_density(&fog, a, Some(&hz), 0.0).unwrap(), 1.0);
+        // No horizon, or a horizon below the frame: the 10–90 % spread of the
+        // whole frame (10th percentile 20, 90th 200).
+        let all = haze_density(&dark, a, None, 0.0).unwrap();
+        assert!((all - (1.0 - 180.0 / 200.0)).abs() < 1e-6, "{all}");
         let below = Horizon::new(300.0, 300.0, 8).unwrap();
-        let fallback = haze_density(&dark, [200.0, 210.0, 220.0], Some(&below), 0.0).unwrap();
-        assert_eq!(fallback, all);
+        assert_eq!(haze_density(&dark, a, Some(&below), 0.0).unwrap(), all);
         assert!(haze_density(&dark, [0.0, 1.0, 1.0], None, 0.0).is_err());
         assert!(haze_density(&GrayImage::new(0, 0), [1.0; 3], None, 0.0).is_err());
+        assert!(haze_density(&dark, a, None, -1.0).is_err());
     }
 
     #[test]

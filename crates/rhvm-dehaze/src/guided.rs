@@ -21,6 +21,8 @@ pub(crate) struct GuidedScratch {
     xw: Vec<(usize, usize, f32)>,
     row_a: Vec<f32>,
     row_b: Vec<f32>,
+    acc: Vec<f32>,
+    acc16: Vec<u16>,
 }
 
 /// Mean of `src` (`w × h`) over the square of radius `r`, clipped to the
@@ -137,6 +139,9 @@ fn guided_coefficients(
 
 /// The guided filter (He et al. 2010, Algorithm 1): `q = mean(a)·I + mean(b)`.
 /// `guide` and `p` are `w × h`.
+/// The exact guided filter with a grey guide (the reference of the tests;
+/// the pipeline uses [`fast_guided_filter_rgb`]).
+#[cfg(test)]
 #[allow(clippy::too_many_arguments)]
 pub(crate) fn guided_filter(
     guide: &[f32],
@@ -160,31 +165,121 @@ pub(crate) fn guided_filter(
 }
 
 /// Block means of `src` (`w × h`) over `f × f` blocks (clipped at the edges).
-fn downsample(src: &[f32], w: usize, h: usize, f: usize, dst: &mut Vec<f32>) -> (usize, usize) {
+fn downsample(src: &[f32], w: usize, h: usize, f: usize, acc: &mut Vec<f32>, dst: &mut Vec<f32>) -> (usize, usize) {
+    downsample_rows(w, h, f, 1, acc, dst, |y, acc: &mut [f32]| {
+        for (a, &v) in acc.iter_mut().zip(&src[y * w..(y + 1) * w]) {
+            *a += v;
+        }
+    })
+}
+
+/// Block means of `f × f` blocks (partial at the right and bottom edges):
+/// `add_row(y, acc)` adds source row `y` (`c` samples per pixel, summed)
+/// into the accumulator row; the `f` rows of a block are summed first
+/// (element-wise, vectorised), then each block of `c f` sums once.
+fn downsample_rows(
+    w: usize,
+    h: usize,
+    f: usize,
+    c: usize,
+    acc: &mut Vec<f32>,
+    dst: &mut Vec<f32>,
+    mut add_row: impl FnMut(usize, &mut [f32]),
+) -> (usize, usize) {
     let (ws, hs) = (w.div_ceil(f), h.div_ceil(f));
     dst.clear();
     dst.resize(ws * hs, 0.0);
-    for y in 0..h {
-        let row = &src[y * w..(y + 1) * w];
-        let drow = &mut dst[(y / f) * ws..(y / f + 1) * ws];
-        for (xs, chunk) in row.chunks(f).enumerate() {
-            drow[xs] += chunk.iter().sum::<f32>();
+    acc.clear();
+    acc.resize(c * w, 0.0);
+    for (ys, drow) in dst.chunks_exact_mut(ws).enumerate() {
+        acc.iter_mut().for_each(|a| *a = 0.0);
+        let rows = ys * f..((ys + 1) * f).min(h);
+        let ny = rows.len() as f32;
+        for y in rows {
+            add_row(y, acc);
         }
-    }
-    for ys in 0..hs {
-        let ny = (h - ys * f).min(f) as f32;
-        for xs in 0..ws {
-            let nx = (w - xs * f).min(f) as f32;
-            dst[ys * ws + xs] /= nx * ny;
+        for (xs, (d, block)) in drow.iter_mut().zip(acc.chunks(c * f)).enumerate() {
+            let nx = ((w - xs * f).min(f) * c) as f32;
+            *d = block.iter().sum::<f32>() / (nx * ny);
         }
     }
     (ws, hs)
 }
-
 /// The fast guided filter (He & Sun, arXiv:1505.00996, 2015): the
 /// coefficients are computed on images subsampled by `f` (block means) with
 /// radius `max(1, r / f)`, then upsampled bilinearly and applied to the
 /// full-resolution guide. `f = 1` is the exact guided filter.
+/// [`fast_guided_filter`] guided by an RGB image (interleaved bytes; guide
+/// `(R + G + B) / 765`) without building a full-size guide: the guide is
+/// averaged straight from the bytes on the subsampled grid and recomputed
+/// per pixel in the upsampling. Output clamped to `[lo, hi]`. `f = 1` is the
+/// exact guided filter.
+#[allow(clippy::too_many_arguments)]
+pub(crate) fn fast_guided_filter_rgb(
+    rgb: &[u8],
+    p: &[f32],
+    w: usize,
+    h: usize,
+    r: usize,
+    eps: f32,
+    f: usize,
+    (lo, hi): (f32, f32),
+    s: &mut GuidedScratch,
+    dst: &mut [f32],
+) {
+    if w * h == 0 {
+        return;
+    }
+    let f = f.max(1);
+    let mut acc = std::mem::take(&mut s.acc);
+    let (mut gi, mut gp) = (std::mem::take(&mut s.small_i), std::mem::take(&mut s.small_p));
+    // Block means of (R + G + B) / 765: the f rows of a block are summed in
+    // u16 lanes (f · 255 < 2^16 for f ≤ 257), then each block of 3f sums.
+    let (ws, hs) = (w.div_ceil(f), h.div_ceil(f));
+    if f <= 257 {
+        let mut acc16 = std::mem::take(&mut s.acc16);
+        gi.clear();
+        gi.resize(ws * hs, 0.0);
+        for (ys, drow) in gi.chunks_exact_mut(ws).enumerate() {
+            acc16.clear();
+            acc16.resize(3 * w, 0);
+            let rows = ys * f..((ys + 1) * f).min(h);
+            let ny = rows.len() as f32;
+            for y in rows {
+                for (a, &v) in acc16.iter_mut().zip(&rgb[3 * w * y..3 * w * (y + 1)]) {
+                    *a += u16::from(v);
+                }
+            }
+            for (xs, (d, block)) in drow.iter_mut().zip(acc16.chunks(3 * f)).enumerate() {
+                let nx = (w - xs * f).min(f) as f32;
+                *d = block.iter().map(|&v| u32::from(v)).sum::<u32>() as f32 / (765.0 * nx * ny);
+            }
+        }
+        s.acc16 = acc16;
+    } else {
+        downsample_rows(w, h, f, 3, &mut acc, &mut gi, |y, acc: &mut [f32]| {
+            for (a, &v) in acc.iter_mut().zip(&rgb[3 * w * y..3 * w * (y + 1)]) {
+                *a += f32::from(v);
+            }
+        });
+        gi.iter_mut().for_each(|v| *v /= 255.0);
+    }
+    downsample(p, w, h, f, &mut acc, &mut gp);
+    let (mut ma, mut mb) = (std::mem::take(&mut s.small_a), std::mem::take(&mut s.small_b));
+    guided_coefficients(&gi, &gp, ws, hs, (r / f).max(1), eps, s, &mut ma, &mut mb);
+    upsample_coefficients(&ma, &mb, ws, hs, w, h, f, s, dst, |y, x0, n, out: &mut [f32]| {
+        for (o, px) in out.iter_mut().zip(rgb[3 * (w * y + x0)..3 * (w * y + x0 + n)].chunks_exact(3)) {
+            *o = f32::from(u16::from(px[0]) + u16::from(px[1]) + u16::from(px[2])) * (1.0 / 765.0);
+        }
+    });
+    for v in dst.iter_mut() {
+        *v = v.clamp(lo, hi);
+    }
+    (s.small_i, s.small_p, s.small_a, s.small_b, s.acc) = (gi, gp, ma, mb, acc);
+}
+
+/// The fast guided filter with a grey guide (the reference of the tests).
+#[cfg(test)]
 #[allow(clippy::too_many_arguments)]
 pub(crate) fn fast_guided_filter(
     guide: &[f32],
@@ -204,14 +299,37 @@ pub(crate) fn fast_guided_filter(
     if w * h == 0 {
         return;
     }
+    let mut acc = std::mem::take(&mut s.acc);
     let (mut gi, mut gp) = (std::mem::take(&mut s.small_i), std::mem::take(&mut s.small_p));
-    let (ws, hs) = downsample(guide, w, h, f, &mut gi);
-    downsample(p, w, h, f, &mut gp);
+    let (ws, hs) = downsample(guide, w, h, f, &mut acc, &mut gi);
+    downsample(p, w, h, f, &mut acc, &mut gp);
     let (mut ma, mut mb) = (std::mem::take(&mut s.small_a), std::mem::take(&mut s.small_b));
     guided_coefficients(&gi, &gp, ws, hs, (r / f).max(1), eps, s, &mut ma, &mut mb);
-    // Bilinear upsampling: full pixel x sits at (x + 0.5)/f − 0.5 on the grid.
-    // The horizontal weights are computed once; each output row first blends
-    // the two grid rows around it, then interpolates along the row.
+    upsample_coefficients(&ma, &mb, ws, hs, w, h, f, s, dst, |y, x0, n, out: &mut [f32]| {
+        out[..n].copy_from_slice(&guide[y * w + x0..y * w + x0 + n]);
+    });
+    (s.small_i, s.small_p, s.small_a, s.small_b, s.acc) = (gi, gp, ma, mb, acc);
+}
+
+/// `dst = a·I + b` with the coefficient means `ma`, `mb` (`ws × hs`)
+/// bilinearly upsampled by `f` (full pixel x sits at `(x + 0.5)/f − 0.5` on
+/// the grid); `guide_row(y, x0, n, out)` writes guide pixels `x0..x0 + n` of
+/// row `y` into `out`. The horizontal weights are computed once; each output
+/// row first blends the two grid rows around it, then interpolates along
+/// the row, 256 pixels at a time.
+#[allow(clippy::too_many_arguments)]
+fn upsample_coefficients(
+    ma: &[f32],
+    mb: &[f32],
+    ws: usize,
+    hs: usize,
+    w: usize,
+    h: usize,
+    f: usize,
+    s: &mut GuidedScratch,
+    dst: &mut [f32],
+    mut guide_row: impl FnMut(usize, usize, usize, &mut [f32]),
+) {
     let coord = |x: usize, n: usize| {
         let u = ((x as f32 + 0.5) / f as f32 - 0.5).clamp(0.0, (n - 1) as f32);
         let i0 = (u as usize).min(n - 1);
@@ -223,6 +341,7 @@ pub(crate) fn fast_guided_filter(
     s.row_a.resize(ws, 0.0);
     s.row_b.clear();
     s.row_b.resize(ws, 0.0);
+    let mut g = [0f32; 256];
     for y in 0..h {
         let (y0, y1, fy) = coord(y, hs);
         for (((ra, rb), (a0, a1)), (b0, b1)) in s
@@ -235,14 +354,16 @@ pub(crate) fn fast_guided_filter(
             *ra = a0 + fy * (a1 - a0);
             *rb = b0 + fy * (b1 - b0);
         }
-        let (out, g) = (&mut dst[y * w..(y + 1) * w], &guide[y * w..(y + 1) * w]);
-        for ((o, &gv), &(x0, x1, fx)) in out.iter_mut().zip(g).zip(&s.xw) {
-            let a = s.row_a[x0] + fx * (s.row_a[x1] - s.row_a[x0]);
-            let b = s.row_b[x0] + fx * (s.row_b[x1] - s.row_b[x0]);
-            *o = a * gv + b;
+        let out = &mut dst[y * w..(y + 1) * w];
+        for (k, (oc, xc)) in out.chunks_mut(256).zip(s.xw.chunks(256)).enumerate() {
+            guide_row(y, 256 * k, oc.len(), &mut g);
+            for ((o, &gv), &(x0, x1, fx)) in oc.iter_mut().zip(&g).zip(xc) {
+                let a = s.row_a[x0] + fx * (s.row_a[x1] - s.row_a[x0]);
+                let b = s.row_b[x0] + fx * (s.row_b[x1] - s.row_b[x0]);
+                *o = a * gv + b;
+            }
         }
     }
-    (s.small_i, s.small_p, s.small_a, s.small_b) = (gi, gp, ma, mb);
 }
 
 #[cfg(test)]
@@ -278,6 +399,26 @@ mod tests {
             for (a, b) in out.iter().zip(box_reference(&img, w, h, r)) {
                 prop_assert!((a - b).abs() < 1e-4, "{} vs {}", a, b);
             }
+        }
+    }
+
+    #[test]
+    fn the_rgb_guided_filter_equals_the_grey_one() {
+        let (w, h) = (53, 29);
+        let rgb: Vec<u8> = (0..3 * w * h).map(|i| ((i * 7919 + i / 97 * 31) % 256) as u8).collect();
+        let guide: Vec<f32> =
+            rgb.chunks_exact(3).map(|p| (f32::from(p[0]) + f32::from(p[1]) + f32::from(p[2])) / 765.0).collect();
+        let p: Vec<f32> = (0..w * h).map(|i| ((i * 13) % 17) as f32 / 17.0).collect();
+        let mut s = GuidedScratch::default();
+        let (mut want, mut got) = (vec![0.0; w * h], vec![0.0; w * h]);
+        for f in [1, 2, 4] {
+            fast_guided_filter(&guide, &p, w, h, 8, 1e-3, f, &mut s, &mut want);
+            fast_guided_filter_rgb(&rgb, &p, w, h, 8, 1e-3, f, (f32::MIN, f32::MAX), &mut s, &mut got);
+            for (a, b) in got.iter().zip(&want) {
+                assert!((a - b).abs() < 1e-3, "f {f}: {a} vs {b}");
+            }
+            fast_guided_filter_rgb(&rgb, &p, w, h, 8, 1e-3, f, (0.2, 0.7), &mut s, &mut got);
+            assert!(got.iter().zip(&want).all(|(a, b)| (a - b.clamp(0.2, 0.7)).abs() < 1e-3));
         }
     }
 

@@ -42,6 +42,7 @@ pub use dark::{
 };
 pub use dehaze::{DehazeConfig, DehazeReport, Dehazer, Refinement, TransmissionMethod, atmospheric_light, dehaze};
 pub use density::{
-    DENSITY_BAND_FRACTION, HAZE_THRESHOLD, HazeDecisionConfig, HazeMonitor, haze_density, should_dehaze,
+    DENSITY_BAND_FRACTION, DENSITY_SKY_GAP, HAZE_THRESHOLD, HazeDecisionConfig, HazeMonitor, haze_density,
+    should_dehaze,
 };
 pub use error::{DehazeError, Result};

@@ -60,10 +60,93 @@ pub(crate) fn median_square_u8(src: &[u8], w: usize, h: usize, r: usize, s: &mut
         return;
     }
     let r = r.min(w.max(h));
-    if r <= 127 {
+    if r <= SMALL_RADIUS {
+        median_small(src, w, h, r, dst);
+    } else if r <= 127 {
         median_impl::<u16>(src, w, h, r, s, dst);
     } else {
         median_impl::<u32>(src, w, h, r, s, dst);
+    }
+}
+
+/// Up to this radius (windows of at most 5 × 5) the median is selected by
+/// [`median_small`] instead of the histograms: for so few samples a
+/// branch-free selection vectorised over neighbouring pixels is several
+/// times faster (OpenCV's `medianBlur` likewise uses sorting networks for
+/// apertures up to 5 and the Perreault–Hébert histograms beyond).
+const SMALL_RADIUS: usize = 2;
+
+/// Pixels selected at once by [`median_small`] (the SIMD lanes).
+const LANES: usize = 32;
+
+/// The rank-`k` sample of `samples`, bit by bit from the top: the largest
+/// `v` with `#{s < v} ≤ k`.
+#[inline(always)]
+fn select_bitwise(samples: impl Iterator<Item = u8> + Clone, k: usize) -> u8 {
+    let mut v = 0u8;
+    for bit in (0..8).rev() {
+        let c = v | (1 << bit);
+        if samples.clone().filter(|&s| s < c).count() <= k {
+            v = c;
+        }
+    }
+    v
+}
+
+/// The median over a square of radius `r ≤ SMALL_RADIUS`, clipped to the
+/// image. Interior pixels, [`LANES`] at a time: the median is built bit by
+/// bit from the top (the largest `v` with fewer than `rank + 1` samples
+/// below `v`), each step counting the window's samples below the candidate
+/// with element-wise compares that the compiler vectorises; 8 steps of
+/// `(2r + 1)²` compares, no branch per pixel. Pixels whose window is clipped
+/// by the border take the same selection, one at a time.
+fn median_small(src: &[u8], w: usize, h: usize, r: usize, dst: &mut [u8]) {
+    let side = 2 * r + 1;
+    for (y, out) in dst.chunks_exact_mut(w).enumerate().take(h) {
+        let (y0, y1) = (y.saturating_sub(r), (y + r).min(h - 1));
+        let clipped = |x: usize| {
+            let (x0, x1) = (x.saturating_sub(r), (x + r).min(w - 1));
+            let n = (y1 - y0 + 1) * (x1 - x0 + 1);
+            let samples = (y0..=y1).flat_map(move |yy| src[yy * w + x0..=yy * w + x1].iter().copied());
+            select_bitwise(samples, (n - 1) / 2)
+        };
+        let interior_rows = y >= r && y + r < h;
+        if !interior_rows || w < 2 * r + LANES {
+            for (x, o) in out.iter_mut().enumerate() {
+                *o = clipped(x);
+            }
+            continue;
+        }
+        let rank = ((side * side - 1) / 2) as u8;
+        // Interior columns [r, w − r) in blocks of LANES full windows (the
+        // last block is moved left to end at w − r, recomputing a few).
+        let mut x = r;
+        while x < w - r {
+            let x_start = x.min(w - r - LANES);
+            let mut v = [0u8; LANES];
+            for bit in (0..8).rev() {
+                let c: [u8; LANES] = std::array::from_fn(|l| v[l] | (1 << bit));
+                let mut cnt = [0u8; LANES];
+                for row in src[y0 * w..(y1 + 1) * w].chunks_exact(w) {
+                    for dx in 0..side {
+                        let Some(seg) = row[x_start - r + dx..].first_chunk::<LANES>() else { continue };
+                        for l in 0..LANES {
+                            cnt[l] += u8::from(seg[l] < c[l]);
+                        }
+                    }
+                }
+                for l in 0..LANES {
+                    if cnt[l] <= rank {
+                        v[l] = c[l];
+                    }
+                }
+            }
+            out[x_start..x_start + LANES].copy_from_slice(&v);
+            x = x_start + LANES;
+        }
+        for x in (0..r).chain(w - r..w) {
+            out[x] = clipped(x);
+        }
     }
 }
 
@@ -200,7 +283,7 @@ mod tests {
         let img: Vec<u8> = (0..w * h).map(|i| ((i * 7919) % 251) as u8).collect();
         let mut s = MedianScratch::default();
         let mut out = vec![0; w * h];
-        for r in [7, 19, 150] {
+        for r in [0, 1, 2, 3, 7, 19, 150] {
             median_square_u8(&img, w, h, r, &mut s, &mut out);
             assert_eq!(out, median_square_reference(&img, w, h, r), "r = {r}");
         }

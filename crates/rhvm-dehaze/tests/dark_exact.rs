@@ -76,6 +76,27 @@ proptest! {
 }
 
 #[test]
+fn wide_rows_take_every_gather_block_and_the_ring_buffer() {
+    // 203 px wide (25 eight-pixel SWAR blocks + a tail of 3), 41 rows: the
+    // ring of channel minima wraps many times; full frame and bands.
+    let img = RgbImage::from_fn(203, 41, |x, y| {
+        let v = (x * 73 + y * 151 + (x ^ y) * 29) % 253;
+        image::Rgb([(v * 5 % 256) as u8, v as u8, ((v * 11 + 7) % 256) as u8])
+    });
+    let mut ws = DarkChannel::new();
+    let (mut d, mut band) = (GrayImage::new(0, 0), GrayImage::new(0, 0));
+    for r in [0, 1, 2, 5, 7, 12, 30, 60] {
+        for patch in [Patch::disc(r), Patch::square(r), Patch::cross(r)] {
+            let full = reference::dark_channel_rgb(&img, patch);
+            ws.rgb_into(&img, patch, &mut d);
+            assert_eq!(d, full, "{patch:?}");
+            ws.rgb_rows_into(&img, patch, 9..23, &mut band).unwrap();
+            assert!((0..14).all(|y| (0..203).all(|x| band.get_pixel(x, y) == full.get_pixel(x, y + 9))), "{patch:?}");
+        }
+    }
+}
+
+#[test]
 fn every_radius_on_a_fixed_odd_image() {
     // 13×7, radii 0..=20 (beyond both sides), both shapes, one reused workspace.
     let img = RgbImage::from_fn(13, 7, |x, y| {
