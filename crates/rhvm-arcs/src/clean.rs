@@ -37,9 +37,7 @@ fn nearest(d: &[f32], n: usize, i: usize, alive: &[bool]) -> Option<usize> {
 #[must_use]
 pub fn tomek_links(d: &[f32], n: usize, labels: &[bool], alive: &[bool]) -> Vec<(usize, usize)> {
     assert_eq!(d.len(), n * n, "distance matrix must be n × n");
-    let nn: Vec<Option<usize>> = (0..n)
-        .map(|i| if alive[i] { nearest(d, n, i, alive) } else { None })
-        .collect();
+    let nn: Vec<Option<usize>> = (0..n).map(|i| if alive[i] { nearest(d, n, i, alive) } else { None }).collect();
     links_from_nn(&nn, labels)
 }
 
@@ -106,11 +104,7 @@ pub fn tomek_clean(d: &[f32], n: usize, labels: &[bool]) -> TomekCleaning {
             }
         }
     }
-    TomekCleaning {
-        alive,
-        removed,
-        links_per_round,
-    }
+    TomekCleaning { alive, removed, links_per_round }
 }
 
 /// KNN informed undersampling of the negatives: each alive negative is
@@ -186,7 +180,7 @@ pub fn tomek_ranking_scaled(
     labels: &[bool],
     names: &[String],
 ) -> Result<Vec<FeatureRank>> {
-    if names.is_empty() || n_columns == 0 || n_columns % names.len() != 0 {
+    if names.is_empty() || n_columns == 0 || !n_columns.is_multiple_of(names.len()) {
         return Err(ArcsError::InvalidParameter {
             name: "feature_names",
             reason: format!("{} names do not divide {n_columns} columns", names.len()),
@@ -194,19 +188,13 @@ pub fn tomek_ranking_scaled(
     }
     let n = labels.len();
     if z.len() != n * n_columns {
-        return Err(ArcsError::DimensionMismatch {
-            expected: n * n_columns,
-            found: z.len(),
-        });
+        return Err(ArcsError::DimensionMismatch { expected: n * n_columns, found: z.len() });
     }
     let w = n_columns / names.len();
     let alive = vec![true; n];
     let mut out = Vec::with_capacity(names.len() + 1);
     let d = sq_distance_matrix(z, n_columns);
-    out.push(FeatureRank {
-        name: ALL_FEATURES.into(),
-        links: tomek_links(&d, n, labels, &alive).len() as f64,
-    });
+    out.push(FeatureRank { name: ALL_FEATURES.into(), links: tomek_links(&d, n, labels, &alive).len() as f64 });
     drop(d);
     let mut sub = vec![0.0f32; n * w];
     for (g, name) in names.iter().enumerate() {
@@ -215,10 +203,7 @@ pub fn tomek_ranking_scaled(
             dst.copy_from_slice(&z[o..o + w]);
         }
         let d = sq_distance_matrix(&sub, w);
-        out.push(FeatureRank {
-            name: name.clone(),
-            links: tomek_links(&d, n, labels, &alive).len() as f64,
-        });
+        out.push(FeatureRank { name: name.clone(), links: tomek_links(&d, n, labels, &alive).len() as f64 });
     }
     out.sort_by(|a, b| a.links.total_cmp(&b.links));
     Ok(out)

@@ -30,16 +30,10 @@ impl Scaler {
     /// length is not a multiple of `dim`, [`ArcsError::NonFinite`] for NaN/∞.
     pub fn fit(data: &[f32], dim: usize) -> Result<Self> {
         if dim == 0 || data.is_empty() {
-            return Err(ArcsError::EmptyData {
-                what: "scaler training data",
-            });
+            return Err(ArcsError::EmptyData { what: "scaler training data" });
         }
-        if data.len() % dim != 0 {
-            return Err(ArcsError::RaggedRow {
-                row: data.len() / dim,
-                found: data.len() % dim,
-                expected: dim,
-            });
+        if !data.len().is_multiple_of(dim) {
+            return Err(ArcsError::RaggedRow { row: data.len() / dim, found: data.len() % dim, expected: dim });
         }
         let n = data.len() / dim;
         let mut sum = vec![0.0f64; dim];
@@ -63,17 +57,10 @@ impl Scaler {
             .iter()
             .map(|v| {
                 let s = (v / n as f64).sqrt() as f32;
-                if s > f32::EPSILON && s.is_finite() {
-                    s
-                } else {
-                    1.0
-                }
+                if s > f32::EPSILON && s.is_finite() { s } else { 1.0 }
             })
             .collect();
-        Ok(Self {
-            mean: mean.iter().map(|&m| m as f32).collect(),
-            std,
-        })
+        Ok(Self { mean: mean.iter().map(|&m| m as f32).collect(), std })
     }
 
     /// Number of columns.
@@ -89,10 +76,7 @@ impl Scaler {
     /// [`ArcsError::NonFinite`] (row 0) for NaN/∞ inputs.
     pub fn transform_into(&self, x: &[f32], out: &mut Vec<f32>) -> Result<()> {
         if x.len() != self.dim() {
-            return Err(ArcsError::DimensionMismatch {
-                expected: self.dim(),
-                found: x.len(),
-            });
+            return Err(ArcsError::DimensionMismatch { expected: self.dim(), found: x.len() });
         }
         out.clear();
         for (c, ((&v, &m), &s)) in x.iter().zip(&self.mean).zip(&self.std).enumerate() {
@@ -110,11 +94,8 @@ impl Scaler {
     /// [`ArcsError::DimensionMismatch`] if the length is not a multiple of the dimension.
     pub fn transform_rows_in_place(&self, data: &mut [f32]) -> Result<()> {
         let d = self.dim();
-        if d == 0 || data.len() % d != 0 {
-            return Err(ArcsError::DimensionMismatch {
-                expected: d,
-                found: data.len(),
-            });
+        if d == 0 || !data.len().is_multiple_of(d) {
+            return Err(ArcsError::DimensionMismatch { expected: d, found: data.len() });
         }
         for row in data.chunks_exact_mut(d) {
             for ((v, &m), &s) in row.iter_mut().zip(&self.mean).zip(&self.std) {
@@ -130,16 +111,9 @@ impl Scaler {
     /// [`ArcsError::DimensionMismatch`] for a wrong length.
     pub fn inverse_transform(&self, z: &[f32]) -> Result<Vec<f32>> {
         if z.len() != self.dim() {
-            return Err(ArcsError::DimensionMismatch {
-                expected: self.dim(),
-                found: z.len(),
-            });
+            return Err(ArcsError::DimensionMismatch { expected: self.dim(), found: z.len() });
         }
-        Ok(z.iter()
-            .zip(&self.mean)
-            .zip(&self.std)
-            .map(|((&v, &m), &s)| v * s + m)
-            .collect())
+        Ok(z.iter().zip(&self.mean).zip(&self.std).map(|((&v, &m), &s)| v * s + m).collect())
     }
 }
 
@@ -168,19 +142,9 @@ impl RbfSvc {
     ///
     /// # Errors
     /// [`ArcsError::DimensionMismatch`] if lengths disagree.
-    pub fn from_dual(
-        data: &[f32],
-        dim: usize,
-        labels: &[bool],
-        alpha: &[f64],
-        rho: f64,
-        gamma: f64,
-    ) -> Result<Self> {
+    pub fn from_dual(data: &[f32], dim: usize, labels: &[bool], alpha: &[f64], rho: f64, gamma: f64) -> Result<Self> {
         if dim == 0 || data.len() != labels.len() * dim || alpha.len() != labels.len() {
-            return Err(ArcsError::DimensionMismatch {
-                expected: labels.len() * dim,
-                found: data.len(),
-            });
+            return Err(ArcsError::DimensionMismatch { expected: labels.len() * dim, found: data.len() });
         }
         let mut sv = Vec::new();
         let mut coef = Vec::new();
@@ -197,17 +161,8 @@ impl RbfSvc {
     ///
     /// # Errors
     /// [`ArcsError::ModelCorrupt`] for inconsistent lengths or non-finite values.
-    pub fn new(
-        gamma: f64,
-        rho: f64,
-        dim: usize,
-        support_vectors: Vec<f32>,
-        coef: Vec<f64>,
-    ) -> Result<Self> {
-        let bad = |field: &str, reason: String| ArcsError::ModelCorrupt {
-            field: field.into(),
-            reason,
-        };
+    pub fn new(gamma: f64, rho: f64, dim: usize, support_vectors: Vec<f32>, coef: Vec<f64>) -> Result<Self> {
+        let bad = |field: &str, reason: String| ArcsError::ModelCorrupt { field: field.into(), reason };
         if !(gamma.is_finite() && gamma > 0.0) {
             return Err(bad("svm.gamma", format!("must be finite and > 0, got {gamma}")));
         }
@@ -220,11 +175,7 @@ impl RbfSvc {
         if support_vectors.len() != coef.len() * dim {
             return Err(bad(
                 "svm.support_vectors",
-                format!(
-                    "{} values for {} coefficients of dimension {dim}",
-                    support_vectors.len(),
-                    coef.len()
-                ),
+                format!("{} values for {} coefficients of dimension {dim}", support_vectors.len(), coef.len()),
             ));
         }
         if support_vectors.iter().any(|v| !v.is_finite()) {
@@ -234,14 +185,7 @@ impl RbfSvc {
             return Err(bad("svm.coef", "non-finite value".into()));
         }
         let sv_norms = row_sq_norms(&support_vectors, dim);
-        Ok(Self {
-            gamma,
-            rho,
-            dim,
-            support_vectors,
-            coef,
-            sv_norms,
-        })
+        Ok(Self { gamma, rho, dim, support_vectors, coef, sv_norms })
     }
 
     /// Number of support vectors.
@@ -256,20 +200,12 @@ impl RbfSvc {
     /// [`ArcsError::DimensionMismatch`] for a wrong length.
     pub fn decision_scaled(&self, z: &[f32]) -> Result<f64> {
         if z.len() != self.dim {
-            return Err(ArcsError::DimensionMismatch {
-                expected: self.dim,
-                found: z.len(),
-            });
+            return Err(ArcsError::DimensionMismatch { expected: self.dim, found: z.len() });
         }
         let zn = dot(z, z);
         let g = self.gamma;
         let mut s = 0.0f64;
-        for ((sv, &c), &nv) in self
-            .support_vectors
-            .chunks_exact(self.dim)
-            .zip(&self.coef)
-            .zip(&self.sv_norms)
-        {
+        for ((sv, &c), &nv) in self.support_vectors.chunks_exact(self.dim).zip(&self.coef).zip(&self.sv_norms) {
             let d2 = f64::from((zn + nv - 2.0 * dot(sv, z)).max(0.0));
             s += c * (-g * d2).exp();
         }
@@ -309,13 +245,7 @@ impl ArcsModel {
     ///
     /// # Errors
     /// [`ArcsError::ModelCorrupt`] if the parts disagree.
-    pub fn new(
-        feature_names: Vec<String>,
-        scaler: Scaler,
-        svm: RbfSvc,
-        c: f64,
-        threshold: f64,
-    ) -> Result<Self> {
+    pub fn new(feature_names: Vec<String>, scaler: Scaler, svm: RbfSvc, c: f64, threshold: f64) -> Result<Self> {
         let m = Self {
             format: MODEL_FORMAT_NAME.into(),
             version: MODEL_FORMAT_VERSION,
@@ -332,15 +262,9 @@ impl ArcsModel {
     }
 
     fn check(&self) -> Result<()> {
-        let bad = |field: &str, reason: String| ArcsError::ModelCorrupt {
-            field: field.into(),
-            reason,
-        };
+        let bad = |field: &str, reason: String| ArcsError::ModelCorrupt { field: field.into(), reason };
         if self.format != MODEL_FORMAT_NAME {
-            return Err(bad(
-                "format",
-                format!("expected \"{MODEL_FORMAT_NAME}\", got \"{}\"", self.format),
-            ));
+            return Err(bad("format", format!("expected \"{MODEL_FORMAT_NAME}\", got \"{}\"", self.format)));
         }
         if self.n_columns == 0 {
             return Err(bad("n_columns", "must be > 0".into()));
@@ -363,19 +287,12 @@ impl ArcsModel {
             return Err(bad("scaler.std", "values must be finite and > 0".into()));
         }
         if self.svm.dim != self.n_columns {
-            return Err(bad(
-                "svm.dim",
-                format!("{} but n_columns is {}", self.svm.dim, self.n_columns),
-            ));
+            return Err(bad("svm.dim", format!("{} but n_columns is {}", self.svm.dim, self.n_columns)));
         }
-        if self.feature_names.is_empty() || self.n_columns % self.feature_names.len() != 0 {
+        if self.feature_names.is_empty() || !self.n_columns.is_multiple_of(self.feature_names.len()) {
             return Err(bad(
                 "feature_names",
-                format!(
-                    "{} names do not divide {} columns",
-                    self.feature_names.len(),
-                    self.n_columns
-                ),
+                format!("{} names do not divide {} columns", self.feature_names.len(), self.n_columns),
             ));
         }
         if !(self.c.is_finite() && self.c > 0.0) {
@@ -438,11 +355,8 @@ impl ArcsModel {
     /// for another format version, [`ArcsError::ModelCorrupt`] for a missing,
     /// mistyped or inconsistent field.
     pub fn from_json(text: &str) -> Result<Self> {
-        let value: serde_json::Value =
-            serde_json::from_str(text).map_err(|e| ArcsError::ModelJson(e.to_string()))?;
-        let obj = value
-            .as_object()
-            .ok_or_else(|| ArcsError::ModelJson("top level is not an object".into()))?;
+        let value: serde_json::Value = serde_json::from_str(text).map_err(|e| ArcsError::ModelJson(e.to_string()))?;
+        let obj = value.as_object().ok_or_else(|| ArcsError::ModelJson("top level is not an object".into()))?;
         match obj.get("format").and_then(serde_json::Value::as_str) {
             Some(MODEL_FORMAT_NAME) => {}
             other => {
@@ -454,19 +368,13 @@ impl ArcsModel {
         }
         let version = obj.get("version").and_then(serde_json::Value::as_u64);
         if version != Some(MODEL_FORMAT_VERSION) {
-            return Err(ArcsError::ModelVersion {
-                found: version.unwrap_or(0),
-                expected: MODEL_FORMAT_VERSION,
-            });
+            return Err(ArcsError::ModelVersion { found: version.unwrap_or(0), expected: MODEL_FORMAT_VERSION });
         }
         let mut model: Self = serde_json::from_value(value).map_err(|e| {
             let msg = e.to_string();
             // serde_json names the field in messages like "missing field `x`"
             // or "invalid type: ..., expected ... at ..."; keep the message.
-            let field = msg
-                .split('`')
-                .nth(1)
-                .map_or_else(|| "?".to_string(), str::to_string);
+            let field = msg.split('`').nth(1).map_or_else(|| "?".to_string(), str::to_string);
             ArcsError::ModelCorrupt { field, reason: msg }
         })?;
         model.svm = RbfSvc::new(

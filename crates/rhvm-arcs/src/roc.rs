@@ -17,10 +17,7 @@ pub struct RocPoint {
 
 fn check_scores(scores: &[f64], labels: &[bool]) -> Result<(usize, usize)> {
     if scores.len() != labels.len() {
-        return Err(ArcsError::LabelCount {
-            labels: labels.len(),
-            rows: scores.len(),
-        });
+        return Err(ArcsError::LabelCount { labels: labels.len(), rows: scores.len() });
     }
     if let Some(i) = scores.iter().position(|s| s.is_nan()) {
         return Err(ArcsError::NonFinite { row: i, col: 0 });
@@ -47,11 +44,7 @@ pub fn roc_curve(scores: &[f64], labels: &[bool]) -> Result<Vec<RocPoint>> {
     let mut order: Vec<usize> = (0..scores.len()).collect();
     order.sort_by(|&a, &b| scores[b].total_cmp(&scores[a]));
     let mut out = Vec::with_capacity(order.len() + 1);
-    out.push(RocPoint {
-        threshold: f64::INFINITY,
-        fpr: 0.0,
-        tpr: 0.0,
-    });
+    out.push(RocPoint { threshold: f64::INFINITY, fpr: 0.0, tpr: 0.0 });
     let (mut tp, mut fp) = (0usize, 0usize);
     let mut k = 0;
     while k < order.len() {
@@ -64,11 +57,7 @@ pub fn roc_curve(scores: &[f64], labels: &[bool]) -> Result<Vec<RocPoint>> {
             }
             k += 1;
         }
-        out.push(RocPoint {
-            threshold: t,
-            fpr: fp as f64 / neg as f64,
-            tpr: tp as f64 / pos as f64,
-        });
+        out.push(RocPoint { threshold: t, fpr: fp as f64 / neg as f64, tpr: tp as f64 / pos as f64 });
     }
     Ok(out)
 }
@@ -76,10 +65,7 @@ pub fn roc_curve(scores: &[f64], labels: &[bool]) -> Result<Vec<RocPoint>> {
 /// Area under a ROC curve by the trapezoidal rule.
 #[must_use]
 pub fn auc(curve: &[RocPoint]) -> f64 {
-    curve
-        .windows(2)
-        .map(|w| (w[1].fpr - w[0].fpr) * (w[1].tpr + w[0].tpr) / 2.0)
-        .sum()
+    curve.windows(2).map(|w| (w[1].fpr - w[0].fpr) * (w[1].tpr + w[0].tpr) / 2.0).sum()
 }
 
 /// AUC of `scores` against `labels` (the Mann–Whitney statistic, ties
@@ -157,11 +143,7 @@ pub enum OperatingRule {
 ///
 /// # Errors
 /// As [`roc_curve`]; [`ArcsError::InvalidParameter`] for `MinTnr` outside `[0, 1]`.
-pub fn choose_threshold(
-    scores: &[f64],
-    labels: &[bool],
-    rule: OperatingRule,
-) -> Result<(f64, Confusion)> {
+pub fn choose_threshold(scores: &[f64], labels: &[bool], rule: OperatingRule) -> Result<(f64, Confusion)> {
     let curve = roc_curve(scores, labels)?;
     let t = match rule {
         OperatingRule::Zero => 0.0,
@@ -189,9 +171,7 @@ pub fn choose_threshold(
                 .copied();
             match best {
                 Some(p) => midpoint_below(scores, p.threshold),
-                None => {
-                    scores.iter().copied().fold(f64::NEG_INFINITY, f64::max) + 1.0
-                }
+                None => scores.iter().copied().fold(f64::NEG_INFINITY, f64::max) + 1.0,
             }
         }
     };
@@ -201,10 +181,6 @@ pub fn choose_threshold(
 /// A threshold halfway between `t` (a score) and the next lower score, so
 /// that it separates the same sets but is robust to small shifts.
 fn midpoint_below(scores: &[f64], t: f64) -> f64 {
-    let next = scores
-        .iter()
-        .copied()
-        .filter(|&s| s < t)
-        .fold(f64::NEG_INFINITY, f64::max);
+    let next = scores.iter().copied().filter(|&s| s < t).fold(f64::NEG_INFINITY, f64::max);
     if next.is_finite() { (t + next) / 2.0 } else { t - 1.0 }
 }

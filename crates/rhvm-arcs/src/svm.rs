@@ -95,9 +95,14 @@ pub fn row_sq_norms(data: &[f32], dim: usize) -> Vec<f32> {
     data.chunks_exact(dim).map(|r| dot(r, r)).collect()
 }
 
+/// Rows per cache block of [`sq_distance_matrix`]: a block of 32 rows of
+/// 1680 `f32` (215 KB) stays in L2 while 32 other rows stream past it.
+const BLOCK: usize = 32;
+
 /// Full symmetric matrix of squared Euclidean distances between the rows of
 /// a row-major `n × dim` matrix (`n × n`, row-major, zero diagonal), by the
-/// Gram identity with 4-way blocked dot products.
+/// Gram identity `‖a − b‖² = ‖a‖² + ‖b‖² − 2 a·b`, with cache blocking
+/// (blocks of 32 rows) and 4-way dot products sharing the loads of `a`.
 #[must_use]
 pub fn sq_distance_matrix(data: &[f32], dim: usize) -> Vec<f32> {
     if dim == 0 {
@@ -107,27 +112,53 @@ pub fn sq_distance_matrix(data: &[f32], dim: usize) -> Vec<f32> {
     let norms = row_sq_norms(data, dim);
     let mut d = vec![0.0f32; n * n];
     let row = |i: usize| &data[i * dim..(i + 1) * dim];
-    for i in 0..n {
-        let a = row(i);
-        let mut j = i + 1;
-        while j + 4 <= n {
-            let p = dot4(a, row(j), row(j + 1), row(j + 2), row(j + 3));
-            for (m, pm) in p.iter().enumerate() {
-                let v = (norms[i] + norms[j + m] - 2.0 * pm).max(0.0);
-                d[i * n + j + m] = v;
+    for ib in (0..n).step_by(BLOCK) {
+        let ie = (ib + BLOCK).min(n);
+        for jb in (ib..n).step_by(BLOCK) {
+            let je = (jb + BLOCK).min(n);
+            for i in ib..ie {
+                let a = row(i);
+                let mut j = jb.max(i + 1);
+                while j + 4 <= je {
+                    let p = dot4(a, row(j), row(j + 1), row(j + 2), row(j + 3));
+                    for (m, pm) in p.iter().enumerate() {
+                        d[i * n + j + m] = (norms[i] + norms[j + m] - 2.0 * pm).max(0.0);
+                    }
+                    j += 4;
+                }
+                while j < je {
+                    d[i * n + j] = (norms[i] + norms[j] - 2.0 * dot(a, row(j))).max(0.0);
+                    j += 1;
+                }
             }
-            j += 4;
-        }
-        while j < n {
-            let v = (norms[i] + norms[j] - 2.0 * dot(a, row(j))).max(0.0);
-            d[i * n + j] = v;
-            j += 1;
         }
     }
     // Mirror the upper triangle.
     for i in 0..n {
         for j in 0..i {
             d[i * n + j] = d[j * n + i];
+        }
+    }
+    d
+}
+
+/// Reference implementation of [`sq_distance_matrix`]: direct sums of
+/// squared differences in `f64` (slow; for tests).
+#[must_use]
+pub fn sq_distance_matrix_naive(data: &[f32], dim: usize) -> Vec<f32> {
+    if dim == 0 {
+        return Vec::new();
+    }
+    let n = data.len() / dim;
+    let mut d = vec![0.0f32; n * n];
+    for i in 0..n {
+        for j in 0..n {
+            let s: f64 = data[i * dim..(i + 1) * dim]
+                .iter()
+                .zip(&data[j * dim..(j + 1) * dim])
+                .map(|(a, b)| (f64::from(*a) - f64::from(*b)).powi(2))
+                .sum();
+            d[i * n + j] = s as f32;
         }
     }
     d
@@ -186,10 +217,7 @@ impl DenseKernel {
     /// [`ArcsError::DimensionMismatch`] if `sq_dist` is not square `n × n`.
     pub fn rbf_from_sq_distances(sq_dist: &[f32], n: usize, gamma: f64) -> Result<Self> {
         if sq_dist.len() != n * n {
-            return Err(ArcsError::DimensionMismatch {
-                expected: n * n,
-                found: sq_dist.len(),
-            });
+            return Err(ArcsError::DimensionMismatch { expected: n * n, found: sq_dist.len() });
         }
         let g = gamma as f32;
         let k = sq_dist.iter().map(|&d| (-g * d).exp()).collect();
@@ -267,7 +295,7 @@ impl<'a> CachedRbfKernel<'a> {
     /// [`ArcsError::InvalidParameter`] if `dim == 0` or `data.len()` is not a
     /// multiple of `dim`.
     pub fn new(data: &'a [f32], dim: usize, gamma: f64, cache_bytes: usize) -> Result<Self> {
-        if dim == 0 || data.len() % dim != 0 {
+        if dim == 0 || !data.len().is_multiple_of(dim) {
             return Err(ArcsError::InvalidParameter {
                 name: "dim",
                 reason: format!("data length {} is not a multiple of {dim}", data.len()),
@@ -346,11 +374,7 @@ pub struct SmoOptions {
 
 impl Default for SmoOptions {
     fn default() -> Self {
-        Self {
-            tol: 1e-3,
-            max_iter: 10_000_000,
-            shrinking: true,
-        }
+        Self { tol: 1e-3, max_iter: 10_000_000, shrinking: true }
     }
 }
 
@@ -368,10 +392,7 @@ impl SmoOptions {
             });
         }
         if self.max_iter == 0 {
-            return Err(ArcsError::InvalidParameter {
-                name: "max_iter",
-                reason: "must be > 0".into(),
-            });
+            return Err(ArcsError::InvalidParameter { name: "max_iter", reason: "must be > 0".into() });
         }
         Ok(())
     }
@@ -414,17 +435,11 @@ pub fn solve_smo(
 ) -> Result<SmoSolution> {
     let n = kernel.len();
     if y.len() != n {
-        return Err(ArcsError::DimensionMismatch {
-            expected: n,
-            found: y.len(),
-        });
+        return Err(ArcsError::DimensionMismatch { expected: n, found: y.len() });
     }
     for (name, c) in [("c_pos", c_pos), ("c_neg", c_neg)] {
         if !(c.is_finite() && c > 0.0) {
-            return Err(ArcsError::InvalidParameter {
-                name,
-                reason: format!("must be finite and > 0, got {c}"),
-            });
+            return Err(ArcsError::InvalidParameter { name, reason: format!("must be finite and > 0, got {c}") });
         }
     }
     opts.validate()?;
@@ -459,18 +474,7 @@ pub fn solve_smo(
             counter -= 1;
             if counter == 0 {
                 counter = n.min(1000);
-                do_shrinking(
-                    kernel,
-                    &ys,
-                    &cb,
-                    &alpha,
-                    &mut g,
-                    &g_bar,
-                    &mut active,
-                    &mut is_active,
-                    eps,
-                    &mut unshrunk,
-                );
+                do_shrinking(kernel, &ys, &cb, &alpha, &mut g, &g_bar, &mut active, &mut is_active, eps, &mut unshrunk);
             }
         }
         // Working-set selection (WSS 2).
@@ -637,13 +641,7 @@ pub fn solve_smo(
     }
     let rho = compute_rho(&ys, &cb, &alpha, &g);
     let objective = alpha.iter().zip(&g).map(|(a, gi)| a * (gi - 1.0)).sum::<f64>() / 2.0;
-    Ok(SmoSolution {
-        alpha,
-        rho,
-        objective,
-        iterations: iter,
-        converged,
-    })
+    Ok(SmoSolution { alpha, rho, objective, iterations: iter, converged })
 }
 
 /// libsvm's `be_shrunk` test and shrinking step.
@@ -692,17 +690,9 @@ fn do_shrinking(
         let up = alpha[t] >= cb[t];
         let lo = alpha[t] <= 0.0;
         if up {
-            if ys[t] > 0.0 {
-                -g[t] > gmax1
-            } else {
-                -g[t] > gmax2
-            }
+            if ys[t] > 0.0 { -g[t] > gmax1 } else { -g[t] > gmax2 }
         } else if lo {
-            if ys[t] > 0.0 {
-                g[t] > gmax2
-            } else {
-                g[t] > gmax1
-            }
+            if ys[t] > 0.0 { g[t] > gmax2 } else { g[t] > gmax1 }
         } else {
             false
         }
@@ -774,9 +764,5 @@ fn compute_rho(ys: &[f64], cb: &[f64], alpha: &[f64], g: &[f64]) -> f64 {
             sum_free += yg;
         }
     }
-    if nr_free > 0 {
-        sum_free / nr_free as f64
-    } else {
-        (ub + lb) / 2.0
-    }
+    if nr_free > 0 { sum_free / nr_free as f64 } else { (ub + lb) / 2.0 }
 }

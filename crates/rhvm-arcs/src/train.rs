@@ -39,12 +39,7 @@ impl Dataset {
         labels: Vec<bool>,
         feature_names: Vec<String>,
     ) -> Result<Self> {
-        let d = Self {
-            features,
-            n_columns,
-            labels,
-            feature_names,
-        };
+        let d = Self { features, n_columns, labels, feature_names };
         d.validate()?;
         Ok(d)
     }
@@ -53,20 +48,12 @@ impl Dataset {
     ///
     /// # Errors
     /// [`ArcsError::RaggedRow`] for unequal rows; see [`Dataset::validate`].
-    pub fn from_rows(
-        rows: &[Vec<f32>],
-        labels: Vec<bool>,
-        feature_names: Vec<String>,
-    ) -> Result<Self> {
+    pub fn from_rows(rows: &[Vec<f32>], labels: Vec<bool>, feature_names: Vec<String>) -> Result<Self> {
         let n_columns = rows.first().map_or(0, Vec::len);
         let mut features = Vec::with_capacity(rows.len() * n_columns);
         for (r, row) in rows.iter().enumerate() {
             if row.len() != n_columns {
-                return Err(ArcsError::RaggedRow {
-                    row: r,
-                    found: row.len(),
-                    expected: n_columns,
-                });
+                return Err(ArcsError::RaggedRow { row: r, found: row.len(), expected: n_columns });
             }
             features.extend_from_slice(row);
         }
@@ -85,7 +72,7 @@ impl Dataset {
         if self.n_columns == 0 || self.features.is_empty() {
             return Err(ArcsError::EmptyData { what: "dataset" });
         }
-        if self.features.len() % self.n_columns != 0 {
+        if !self.features.len().is_multiple_of(self.n_columns) {
             return Err(ArcsError::RaggedRow {
                 row: self.features.len() / self.n_columns,
                 found: self.features.len() % self.n_columns,
@@ -94,25 +81,15 @@ impl Dataset {
         }
         let rows = self.features.len() / self.n_columns;
         if rows != self.labels.len() {
-            return Err(ArcsError::LabelCount {
-                labels: self.labels.len(),
-                rows,
-            });
+            return Err(ArcsError::LabelCount { labels: self.labels.len(), rows });
         }
         if let Some(p) = self.features.iter().position(|v| !v.is_finite()) {
-            return Err(ArcsError::NonFinite {
-                row: p / self.n_columns,
-                col: p % self.n_columns,
-            });
+            return Err(ArcsError::NonFinite { row: p / self.n_columns, col: p % self.n_columns });
         }
-        if self.feature_names.is_empty() || self.n_columns % self.feature_names.len() != 0 {
+        if self.feature_names.is_empty() || !self.n_columns.is_multiple_of(self.feature_names.len()) {
             return Err(ArcsError::InvalidParameter {
                 name: "feature_names",
-                reason: format!(
-                    "{} names do not divide {} columns",
-                    self.feature_names.len(),
-                    self.n_columns
-                ),
+                reason: format!("{} names do not divide {} columns", self.feature_names.len(), self.n_columns),
             });
         }
         Ok(())
@@ -219,10 +196,7 @@ fn positive_finite(name: &'static str, v: f64) -> Result<()> {
     if v.is_finite() && v > 0.0 {
         Ok(())
     } else {
-        Err(ArcsError::InvalidParameter {
-            name,
-            reason: format!("must be finite and > 0, got {v}"),
-        })
+        Err(ArcsError::InvalidParameter { name, reason: format!("must be finite and > 0, got {v}") })
     }
 }
 
@@ -246,25 +220,16 @@ impl TrainConfig {
             });
         }
         if self.knn_k == 0 {
-            return Err(ArcsError::InvalidParameter {
-                name: "knn_k",
-                reason: "must be ≥ 1".into(),
-            });
+            return Err(ArcsError::InvalidParameter { name: "knn_k", reason: "must be ≥ 1".into() });
         }
         if self.c_grid.is_empty() {
-            return Err(ArcsError::InvalidParameter {
-                name: "c_grid",
-                reason: "empty".into(),
-            });
+            return Err(ArcsError::InvalidParameter { name: "c_grid", reason: "empty".into() });
         }
         for &c in &self.c_grid {
             positive_finite("c_grid", c)?;
         }
         if self.gamma_scale_grid.is_empty() {
-            return Err(ArcsError::InvalidParameter {
-                name: "gamma_scale_grid",
-                reason: "empty".into(),
-            });
+            return Err(ArcsError::InvalidParameter { name: "gamma_scale_grid", reason: "empty".into() });
         }
         for &g in &self.gamma_scale_grid {
             positive_finite("gamma_scale_grid", g)?;
@@ -396,15 +361,7 @@ fn scaled(data: &Dataset, scaler: &Scaler) -> Result<Vec<f32>> {
 
 /// Decision values of a solved dual (`alpha` over `train` ⊂ 0..m) on the
 /// samples `eval` (⊂ 0..m), from a kernel matrix `k` (`m × m`).
-fn decisions(
-    k: &[f32],
-    m: usize,
-    train: &[usize],
-    y: &[bool],
-    alpha: &[f64],
-    rho: f64,
-    eval: &[usize],
-) -> Vec<f64> {
+fn decisions(k: &[f32], m: usize, train: &[usize], y: &[bool], alpha: &[f64], rho: f64, eval: &[usize]) -> Vec<f64> {
     let sv: Vec<(usize, f64)> = train
         .iter()
         .zip(alpha.iter().zip(y))
@@ -453,11 +410,7 @@ pub fn train(data: &Dataset, config: &TrainConfig) -> Result<TrainReport> {
         return Err(ArcsError::NoNegatives);
     }
     if positives < config.folds {
-        return Err(ArcsError::TooFewSamples {
-            class: "positive",
-            found: positives,
-            needed: config.folds,
-        });
+        return Err(ArcsError::TooFewSamples { class: "positive", found: positives, needed: config.folds });
     }
     let scaler = Scaler::fit(&data.features, dim)?;
     let z = scaled(data, &scaler)?;
@@ -479,18 +432,10 @@ pub fn train(data: &Dataset, config: &TrainConfig) -> Result<TrainReport> {
     let skip = (config.skip_ratio * alive_pos as f64).round() as usize;
     let neg_sel = knn_undersample(&d, n, &data.labels, &alive, config.knn_k, skip, take.max(1));
     if neg_sel.len() < config.folds {
-        return Err(ArcsError::TooFewSamples {
-            class: "negative",
-            found: neg_sel.len(),
-            needed: config.folds,
-        });
+        return Err(ArcsError::TooFewSamples { class: "negative", found: neg_sel.len(), needed: config.folds });
     }
     if alive_pos < config.folds {
-        return Err(ArcsError::TooFewSamples {
-            class: "positive",
-            found: alive_pos,
-            needed: config.folds,
-        });
+        return Err(ArcsError::TooFewSamples { class: "positive", found: alive_pos, needed: config.folds });
     }
     // The resampled set R (indices into data) and the outside negatives O.
     let mut in_r = vec![false; n];
@@ -611,8 +556,7 @@ pub fn train(data: &Dataset, config: &TrainConfig) -> Result<TrainReport> {
     for (&i, &s) in o_idx.iter().zip(o_mean) {
         cv_scores[i] = s;
     }
-    let (threshold, operating_point) =
-        choose_threshold(&cv_scores, &data.labels, config.operating_rule)?;
+    let (threshold, operating_point) = choose_threshold(&cv_scores, &data.labels, config.operating_rule)?;
     let cv_roc = roc_curve(&cv_scores, &data.labels)?;
     let cv_auc = crate::roc::auc(&cv_roc);
     let n_support = svm.n_support();
@@ -672,10 +616,7 @@ pub struct Evaluation {
 pub fn evaluate(model: &ArcsModel, data: &Dataset) -> Result<Evaluation> {
     data.validate()?;
     if data.n_columns != model.n_columns {
-        return Err(ArcsError::DimensionMismatch {
-            expected: model.n_columns,
-            found: data.n_columns,
-        });
+        return Err(ArcsError::DimensionMismatch { expected: model.n_columns, found: data.n_columns });
     }
     let mut scratch = Vec::with_capacity(data.n_columns);
     let scores = (0..data.len())
@@ -709,11 +650,7 @@ pub struct CleaningComparison {
 ///
 /// # Errors
 /// As [`train`] and [`evaluate`].
-pub fn compare_cleaning(
-    train_set: &Dataset,
-    test: &Dataset,
-    config: &TrainConfig,
-) -> Result<CleaningComparison> {
+pub fn compare_cleaning(train_set: &Dataset, test: &Dataset, config: &TrainConfig) -> Result<CleaningComparison> {
     let mut cfg = config.clone();
     cfg.clean = true;
     let with_cleaning = train(train_set, &cfg)?;
@@ -721,12 +658,7 @@ pub fn compare_cleaning(
     cfg.clean = false;
     let without_cleaning = train(train_set, &cfg)?;
     let without_eval = evaluate(&without_cleaning.model, test)?;
-    Ok(CleaningComparison {
-        with_cleaning,
-        with_eval,
-        without_cleaning,
-        without_eval,
-    })
+    Ok(CleaningComparison { with_cleaning, with_eval, without_cleaning, without_eval })
 }
 
 /// Fig. 6.10: ranks the dataset's named features by the number of Tomek
@@ -750,10 +682,7 @@ pub fn tomek_ranking(data: &Dataset) -> Result<Vec<FeatureRank>> {
 /// `folds < 2`.
 pub fn tomek_ranking_cv(data: &Dataset, folds: usize, seed: u64) -> Result<Vec<FeatureRank>> {
     if folds < 2 {
-        return Err(ArcsError::InvalidParameter {
-            name: "folds",
-            reason: format!("must be ≥ 2, got {folds}"),
-        });
+        return Err(ArcsError::InvalidParameter { name: "folds", reason: format!("must be ≥ 2, got {folds}") });
     }
     data.validate()?;
     let fold = stratified_folds(&data.labels, folds, seed);
@@ -768,13 +697,8 @@ pub fn tomek_ranking_cv(data: &Dataset, folds: usize, seed: u64) -> Result<Vec<F
             }
         }
     }
-    let mut out: Vec<FeatureRank> = sums
-        .into_iter()
-        .map(|(name, s)| FeatureRank {
-            name,
-            links: s / folds as f64,
-        })
-        .collect();
+    let mut out: Vec<FeatureRank> =
+        sums.into_iter().map(|(name, s)| FeatureRank { name, links: s / folds as f64 }).collect();
     out.sort_by(|a, b| a.links.total_cmp(&b.links));
     Ok(out)
 }

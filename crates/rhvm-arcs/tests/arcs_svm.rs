@@ -6,20 +6,15 @@ use proptest::prelude::*;
 use rhvm_arcs::clean::{knn_undersample, tomek_clean, tomek_links};
 use rhvm_arcs::roc::{auc_from_scores, choose_threshold};
 use rhvm_arcs::svm::{
-    CachedRbfKernel, DenseKernel, KernelRows, SmoOptions, solve_smo, sq_distance_matrix,
+    CachedRbfKernel, DenseKernel, KernelRows, SmoOptions, solve_smo, sq_distance_matrix, sq_distance_matrix_naive,
 };
-use rhvm_arcs::{
-    ArcsError, ArcsModel, Dataset, OperatingRule, RbfSvc, Scaler, TrainConfig, evaluate, train,
-};
+use rhvm_arcs::{ArcsError, ArcsModel, Dataset, OperatingRule, RbfSvc, Scaler, TrainConfig, evaluate, train};
 
 /// Deterministic pseudo-random numbers in [0, 1).
 struct Lcg(u64);
 impl Lcg {
     fn f(&mut self) -> f32 {
-        self.0 = self
-            .0
-            .wrapping_mul(6_364_136_223_846_793_005)
-            .wrapping_add(1_442_695_040_888_963_407);
+        self.0 = self.0.wrapping_mul(6_364_136_223_846_793_005).wrapping_add(1_442_695_040_888_963_407);
         ((self.0 >> 40) as f32) / (1u64 << 24) as f32
     }
     fn gauss(&mut self) -> f32 {
@@ -50,9 +45,7 @@ fn naive_d2(x: &[f32], dim: usize) -> Vec<f32> {
     let mut d = vec![0.0; n * n];
     for i in 0..n {
         for j in 0..n {
-            d[i * n + j] = (0..dim)
-                .map(|c| (x[i * dim + c] - x[j * dim + c]).powi(2))
-                .sum();
+            d[i * n + j] = (0..dim).map(|c| (x[i * dim + c] - x[j * dim + c]).powi(2)).sum();
         }
     }
     d
@@ -68,10 +61,7 @@ fn assert_kkt(k: &[f32], n: usize, y: &[bool], alpha: &[f64], rho: f64, c: f64, 
     let eq: f64 = alpha.iter().zip(&ys).map(|(a, s)| a * s).sum();
     assert!(eq.abs() < 1e-9, "sum y alpha = {eq}");
     for i in 0..n {
-        let f: f64 = (0..n)
-            .map(|j| ys[j] * alpha[j] * f64::from(k[i * n + j]))
-            .sum::<f64>()
-            - rho;
+        let f: f64 = (0..n).map(|j| ys[j] * alpha[j] * f64::from(k[i * n + j])).sum::<f64>() - rho;
         let m = ys[i] * f;
         assert!(alpha[i] >= 0.0 && alpha[i] <= c);
         if alpha[i] <= 0.0 {
@@ -92,6 +82,13 @@ fn distance_matrix_matches_naive() {
     for (a, b) in d.iter().zip(&r) {
         assert!((a - b).abs() <= 1e-3 * (1.0 + b), "{a} vs {b}");
     }
+    // Several cache blocks (32 rows) and a ragged last block.
+    let (x, _) = blobs(20, 55, 50, 1.0, 4);
+    let d = sq_distance_matrix(&x, 50);
+    let r = sq_distance_matrix_naive(&x, 50);
+    for (a, b) in d.iter().zip(&r) {
+        assert!((a - b).abs() <= 1e-4 * (1.0 + b), "{a} vs {b}");
+    }
 }
 
 #[test]
@@ -103,17 +100,11 @@ fn smo_satisfies_kkt_with_and_without_shrinking() {
         let gamma = 0.2;
         let mut k = DenseKernel::rbf_from_sq_distances(&d, n, gamma).unwrap();
         let kmat: Vec<f32> = (0..n).flat_map(|i| k.row(i).to_vec()).collect();
-        let opts = SmoOptions {
-            tol: 1e-5,
-            ..SmoOptions::default()
-        };
+        let opts = SmoOptions { tol: 1e-5, ..SmoOptions::default() };
         let s1 = solve_smo(&mut k, &y, c, c, &opts).unwrap();
         assert!(s1.converged);
         assert_kkt(&kmat, n, &y, &s1.alpha, s1.rho, c, 1e-3);
-        let no_shrink = SmoOptions {
-            shrinking: false,
-            ..opts
-        };
+        let no_shrink = SmoOptions { shrinking: false, ..opts };
         let s2 = solve_smo(&mut k, &y, c, c, &no_shrink).unwrap();
         assert_kkt(&kmat, n, &y, &s2.alpha, s2.rho, c, 1e-3);
         assert!((s1.objective - s2.objective).abs() < 1e-4 * (1.0 + s1.objective.abs()));
@@ -134,9 +125,7 @@ fn smo_objective_is_minimal_on_tiny_problem() {
     let n = 6;
     let d = sq_distance_matrix(&x, 2);
     let mut k = DenseKernel::rbf_from_sq_distances(&d, n, 0.5).unwrap();
-    let kmat: Vec<f64> = (0..n)
-        .flat_map(|i| k.row(i).iter().map(|&v| f64::from(v)).collect::<Vec<_>>())
-        .collect();
+    let kmat: Vec<f64> = (0..n).flat_map(|i| k.row(i).iter().map(|&v| f64::from(v)).collect::<Vec<_>>()).collect();
     let ys: Vec<f64> = y.iter().map(|&v| if v { 1.0 } else { -1.0 }).collect();
     let c = 2.0;
     let obj = |a: &[f64]| {
@@ -148,17 +137,7 @@ fn smo_objective_is_minimal_on_tiny_problem() {
         }
         s - a.iter().sum::<f64>()
     };
-    let sol = solve_smo(
-        &mut k,
-        &y,
-        c,
-        c,
-        &SmoOptions {
-            tol: 1e-8,
-            ..SmoOptions::default()
-        },
-    )
-    .unwrap();
+    let sol = solve_smo(&mut k, &y, c, c, &SmoOptions { tol: 1e-8, ..SmoOptions::default() }).unwrap();
     let best = obj(&sol.alpha);
     assert!((best - sol.objective).abs() < 1e-6);
     // Random feasible points: pick α for positives in [0, C], rescale
@@ -201,20 +180,12 @@ fn smo_agrees_with_smartcore_on_small_problems() {
         let mut k = DenseKernel::rbf_from_sq_distances(&d, n, gamma).unwrap();
         let sol = solve_smo(&mut k, &y, c, c, &SmoOptions::default()).unwrap();
         let ours = RbfSvc::from_dual(&x, dim, &y, &sol.alpha, sol.rho, gamma).unwrap();
-        let rows: Vec<Vec<f64>> = x
-            .chunks(dim)
-            .map(|r| r.iter().map(|&v| f64::from(v)).collect())
-            .collect();
+        let rows: Vec<Vec<f64>> = x.chunks(dim).map(|r| r.iter().map(|&v| f64::from(v)).collect()).collect();
         let xm = DenseMatrix::from_2d_vec(&rows).unwrap();
         let yl: Vec<i32> = y.iter().map(|&v| if v { 1 } else { -1 }).collect();
-        let params = SVCParameters::default()
-            .with_c(c)
-            .with_kernel(Kernels::rbf().with_gamma(gamma));
+        let params = SVCParameters::default().with_c(c).with_kernel(Kernels::rbf().with_gamma(gamma));
         let sc = SVC::fit(&xm, &yl, &params).unwrap();
-        let trows: Vec<Vec<f64>> = xt
-            .chunks(dim)
-            .map(|r| r.iter().map(|&v| f64::from(v)).collect())
-            .collect();
+        let trows: Vec<Vec<f64>> = xt.chunks(dim).map(|r| r.iter().map(|&v| f64::from(v)).collect()).collect();
         let tm = DenseMatrix::from_2d_vec(&trows).unwrap();
         let sp = sc.predict(&tm).unwrap();
         let mut agree = 0;
@@ -245,9 +216,7 @@ fn brute_links(x: &[f32], dim: usize, y: &[bool]) -> Vec<(usize, usize)> {
                 continue;
             }
             let dab = d[a * n + b];
-            let blocked = (0..n)
-                .filter(|&c| c != a && c != b)
-                .any(|c| d[a * n + c] < dab || d[b * n + c] < dab);
+            let blocked = (0..n).filter(|&c| c != a && c != b).any(|c| d[a * n + c] < dab || d[b * n + c] < dab);
             if !blocked {
                 out.push((a, b));
             }
@@ -356,6 +325,7 @@ fn operating_rules() {
     assert_eq!(c.tp, 2);
 }
 
+#[allow(clippy::unwrap_used)]
 fn descriptor_set(n_pos: usize, n_neg: usize, feats: usize, frames: usize, seed: u64) -> Dataset {
     // Positives: a bump over the frames in the first half of the features.
     let mut r = Lcg(seed);
@@ -392,10 +362,7 @@ fn train_and_evaluate_on_synthetic_descriptors() {
     assert!(ev.at_threshold.tpr() > 0.7 && ev.at_threshold.tnr() > 0.7);
     // Without cleaning also trains, and cleaning removed something.
     assert!(report.tomek_removed > 0);
-    let cfg = TrainConfig {
-        clean: false,
-        ..TrainConfig::default()
-    };
+    let cfg = TrainConfig { clean: false, ..TrainConfig::default() };
     let r2 = train(&tr, &cfg).unwrap();
     assert_eq!(r2.tomek_removed, 0);
     // JSON round trip gives identical decisions.
@@ -411,29 +378,17 @@ fn train_and_evaluate_on_synthetic_descriptors() {
 fn training_bad_input_gives_typed_errors() {
     let cfg = TrainConfig::default();
     let mut d = descriptor_set(10, 60, 2, 4, 5);
-    let all_neg = Dataset {
-        labels: vec![false; d.len()],
-        ..d.clone()
-    };
+    let all_neg = Dataset { labels: vec![false; d.len()], ..d.clone() };
     assert_eq!(train(&all_neg, &cfg).unwrap_err(), ArcsError::NoPositives);
-    let all_pos = Dataset {
-        labels: vec![true; d.len()],
-        ..d.clone()
-    };
+    let all_pos = Dataset { labels: vec![true; d.len()], ..d.clone() };
     assert_eq!(train(&all_pos, &cfg).unwrap_err(), ArcsError::NoNegatives);
     let mut few = d.clone();
     for (i, l) in few.labels.iter_mut().enumerate() {
         *l = i < 3;
     }
-    assert!(matches!(
-        train(&few, &cfg).unwrap_err(),
-        ArcsError::TooFewSamples { .. }
-    ));
+    assert!(matches!(train(&few, &cfg).unwrap_err(), ArcsError::TooFewSamples { .. }));
     d.features[13] = f32::NAN;
-    assert_eq!(
-        train(&d, &cfg).unwrap_err(),
-        ArcsError::NonFinite { row: 1, col: 5 }
-    );
+    assert_eq!(train(&d, &cfg).unwrap_err(), ArcsError::NonFinite { row: 1, col: 5 });
     let rows = vec![vec![0.0f32; 4], vec![1.0; 3]];
     assert!(matches!(
         Dataset::from_rows(&rows, vec![true, false], names(2)).unwrap_err(),
@@ -448,63 +403,33 @@ fn training_bad_input_gives_typed_errors() {
         ArcsError::InvalidParameter { .. }
     ));
     for bad in [
-        TrainConfig {
-            folds: 1,
-            ..TrainConfig::default()
-        },
-        TrainConfig {
-            c_grid: vec![],
-            ..TrainConfig::default()
-        },
-        TrainConfig {
-            gamma_scale_grid: vec![f64::NAN],
-            ..TrainConfig::default()
-        },
-        TrainConfig {
-            ratio: -1.0,
-            ..TrainConfig::default()
-        },
+        TrainConfig { folds: 1, ..TrainConfig::default() },
+        TrainConfig { c_grid: vec![], ..TrainConfig::default() },
+        TrainConfig { gamma_scale_grid: vec![f64::NAN], ..TrainConfig::default() },
+        TrainConfig { ratio: -1.0, ..TrainConfig::default() },
     ] {
-        assert!(matches!(
-            bad.validate().unwrap_err(),
-            ArcsError::InvalidParameter { .. }
-        ));
+        assert!(matches!(bad.validate().unwrap_err(), ArcsError::InvalidParameter { .. }));
     }
 }
 
 #[test]
 fn model_file_errors_are_typed() {
     let tr = descriptor_set(12, 80, 2, 4, 8);
-    let cfg = TrainConfig {
-        folds: 3,
-        ..TrainConfig::default()
-    };
+    let cfg = TrainConfig { folds: 3, ..TrainConfig::default() };
     let model = train(&tr, &cfg).unwrap().model;
     let json = model.to_json().unwrap();
     let mut v: serde_json::Value = serde_json::from_str(&json).unwrap();
     // Wrong version.
     v["version"] = serde_json::json!(99);
-    assert_eq!(
-        ArcsModel::from_json(&v.to_string()).unwrap_err(),
-        ArcsError::ModelVersion {
-            found: 99,
-            expected: 1
-        }
-    );
+    assert_eq!(ArcsModel::from_json(&v.to_string()).unwrap_err(), ArcsError::ModelVersion { found: 99, expected: 1 });
     v["version"] = serde_json::json!(1);
     // Corrupt fields.
     let mut bad = v.clone();
     bad["svm"]["gamma"] = serde_json::json!(-1.0);
-    assert!(matches!(
-        ArcsModel::from_json(&bad.to_string()).unwrap_err(),
-        ArcsError::ModelCorrupt { .. }
-    ));
+    assert!(matches!(ArcsModel::from_json(&bad.to_string()).unwrap_err(), ArcsError::ModelCorrupt { .. }));
     let mut bad = v.clone();
     bad["scaler"]["mean"] = serde_json::json!([1.0]);
-    assert!(matches!(
-        ArcsModel::from_json(&bad.to_string()).unwrap_err(),
-        ArcsError::ModelCorrupt { .. }
-    ));
+    assert!(matches!(ArcsModel::from_json(&bad.to_string()).unwrap_err(), ArcsError::ModelCorrupt { .. }));
     let mut bad = v.clone();
     bad["svm"]["coef"] = serde_json::json!("oops");
     match ArcsModel::from_json(&bad.to_string()).unwrap_err() {
@@ -513,34 +438,16 @@ fn model_file_errors_are_typed() {
     }
     let mut bad = v.clone();
     bad.as_object_mut().unwrap().remove("threshold");
-    assert!(matches!(
-        ArcsModel::from_json(&bad.to_string()).unwrap_err(),
-        ArcsError::ModelCorrupt { .. }
-    ));
+    assert!(matches!(ArcsModel::from_json(&bad.to_string()).unwrap_err(), ArcsError::ModelCorrupt { .. }));
     let mut bad = v.clone();
     bad["format"] = serde_json::json!("something-else");
-    assert!(matches!(
-        ArcsModel::from_json(&bad.to_string()).unwrap_err(),
-        ArcsError::ModelCorrupt { .. }
-    ));
+    assert!(matches!(ArcsModel::from_json(&bad.to_string()).unwrap_err(), ArcsError::ModelCorrupt { .. }));
     // Truncated / not JSON.
-    assert!(matches!(
-        ArcsModel::from_json(&json[..json.len() / 2]).unwrap_err(),
-        ArcsError::ModelJson(_)
-    ));
-    assert!(matches!(
-        ArcsModel::from_json("[1,2]").unwrap_err(),
-        ArcsError::ModelJson(_)
-    ));
+    assert!(matches!(ArcsModel::from_json(&json[..json.len() / 2]).unwrap_err(), ArcsError::ModelJson(_)));
+    assert!(matches!(ArcsModel::from_json("[1,2]").unwrap_err(), ArcsError::ModelJson(_)));
     // Wrong descriptor length and NaN inputs at prediction time.
-    assert!(matches!(
-        model.decision_function(&[0.0; 3]).unwrap_err(),
-        ArcsError::DimensionMismatch { .. }
-    ));
+    assert!(matches!(model.decision_function(&[0.0; 3]).unwrap_err(), ArcsError::DimensionMismatch { .. }));
     let mut x = tr.row(0).to_vec();
     x[2] = f32::NAN;
-    assert!(matches!(
-        model.predict(&x).unwrap_err(),
-        ArcsError::NonFinite { col: 2, .. }
-    ));
+    assert!(matches!(model.predict(&x).unwrap_err(), ArcsError::NonFinite { col: 2, .. }));
 }
