@@ -451,3 +451,46 @@ fn model_file_errors_are_typed() {
     x[2] = f32::NAN;
     assert!(matches!(model.predict(&x).unwrap_err(), ArcsError::NonFinite { col: 2, .. }));
 }
+
+#[test]
+fn tomek_ranking_puts_informative_feature_first() {
+    use rhvm_arcs::clean::ALL_FEATURES;
+    use rhvm_arcs::{tomek_ranking, tomek_ranking_cv};
+    // Feature "signal" separates the classes, "noise" does not.
+    let mut r = Lcg(21);
+    let mut x = Vec::new();
+    let mut y = Vec::new();
+    for i in 0..150 {
+        let pos = i % 5 == 0;
+        for _ in 0..4 {
+            x.push(r.gauss() + if pos { 3.0 } else { 0.0 });
+        }
+        for _ in 0..4 {
+            x.push(r.gauss());
+        }
+        y.push(pos);
+    }
+    let d = Dataset::from_flat(x, 8, y, vec!["signal".into(), "noise".into()]).unwrap();
+    let rank = tomek_ranking(&d).unwrap();
+    assert_eq!(rank.len(), 3);
+    let pos_of = |name: &str| rank.iter().position(|f| f.name == name).unwrap();
+    assert!(pos_of("signal") < pos_of("noise"), "{rank:?}");
+    assert!(pos_of(ALL_FEATURES) < pos_of("noise"), "{rank:?}");
+    let cv = tomek_ranking_cv(&d, 3, 1).unwrap();
+    let links = |name: &str| cv.iter().find(|f| f.name == name).unwrap().links;
+    assert!(links("signal") < links("noise"));
+}
+
+#[test]
+fn cleaning_comparison_runs_both_arms() {
+    use rhvm_arcs::compare_cleaning;
+    let tr = descriptor_set(30, 300, 4, 6, 31);
+    let te = descriptor_set(30, 300, 4, 6, 32);
+    let cmp = compare_cleaning(&tr, &te, &TrainConfig::default()).unwrap();
+    let w = &cmp.with_cleaning;
+    assert_eq!(w.tomek_removed, w.tomek_links_per_round.iter().sum::<usize>());
+    assert_eq!(w.tomek_links_per_round.last(), Some(&0));
+    assert_eq!(cmp.without_cleaning.tomek_removed, 0);
+    assert!(cmp.with_eval.auc > 0.85 && cmp.without_eval.auc > 0.8);
+    assert_eq!(cmp.with_eval.scores.len(), te.len());
+}
