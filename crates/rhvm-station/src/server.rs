@@ -1,0 +1,846 @@
+//! The station: one processing thread per camera, an evidence writer, and
+//! an HTTP/WebSocket server (axum on tokio) with token access control.
+//!
+//! Routes (all need a token: `?token=`, `Authorization: Bearer`, or the
+//! cookie set when the page is opened with `?token=`):
+//! - `GET /`, `/app.js`, `/style.css`: the web client (embedded; no
+//!   file-system access, so no path traversal);
+//! - `GET /api/info`: cameras, link budget, the caller's role;
+//! - `GET /ws`: the stream (WebSocket): a JSON `hello`, then for every
+//!   processed frame a JSON `meta` message ([`crate::FrameRecord`]) and, when
+//!   the link budget allows, a binary video message ([`VIDEO_HEADER_BYTES`]
+//!   header: codec, camera, frame; then the JPEG);
+//! - `GET /control`: the control channel (WebSocket, operator token only):
+//!   [`crate::Request`] in, [`crate::Ack`] out, rate-limited;
+//! - `GET /api/evidence`, `GET /evidence/<path>`, `GET /report`: evidence.
+
+use std::collections::VecDeque;
+use std::net::SocketAddr;
+use std::path::PathBuf;
+use std::sync::atomic::{AtomicBool, AtomicU64, Ordering};
+use std::sync::{Arc, Mutex};
+use std::thread::JoinHandle;
+use std::time::{Duration, Instant};
+
+use axum::Router;
+use axum::body::{Body, Bytes};
+use axum::extract::ws::{Message, WebSocket, WebSocketUpgrade};
+use axum::extract::{Path as AxPath, Request, State};
+use axum::http::{HeaderValue, StatusCode, header};
+use axum::middleware::{self, Next};
+use axum::response::{IntoResponse, Response};
+use axum::routing::get;
+use futures_util::{SinkExt, StreamExt};
+use serde::Serialize;
+use tokio::sync::{Notify, broadcast};
+
+use crate::auth::{Role, Tokens};
+use crate::control::{Ack, Command, TokenBucket, parse_request};
+use crate::evidence::{EvidenceRecorder, SightingPolicy, export_report, read_index, report_html, resolve_inside};
+use crate::pipeline::{CameraSettings, CameraSpec, Pipeline};
+use crate::tls::{TlsMode, serve_tls};
+use crate::video::{GRAY_BELOW_BPS, RateConfig, RateController, jpeg_gray_into, jpeg_into};
+use crate::{Result, StationError};
+
+/// Bytes before the picture in a binary video message: codec (1 byte:
+/// 1 = JPEG), camera (u16 LE), frame (u64 LE).
+pub const VIDEO_HEADER_BYTES: usize = 11;
+/// Codec byte of a JPEG picture.
+pub const CODEC_JPEG: u8 = 1;
+
+const INDEX_HTML: &str = include_str!("../web/index.html");
+const APP_JS: &str = include_str!("../web/app.js");
+const STYLE_CSS: &str = include_str!("../web/style.css");
+
+/// Everything the station needs to start.
+#[derive(Debug, Clone)]
+pub struct StationConfig {
+    /// Cameras (default: `sim:foggy`, `sim:thermal-calm`).
+    pub cameras: Vec<CameraSpec>,
+    /// Frame size (default 1280 × 720).
+    pub width: u32,
+    /// Frame height.
+    pub height: u32,
+    /// Processing rate cap per camera, frames per second (default 8).
+    pub fps: f64,
+    /// Address to listen on (default `127.0.0.1:8080`; port 0 picks one).
+    pub bind: SocketAddr,
+    /// Link budget for each client, kilobits per second (`None`: no limit).
+    pub link_kbps: Option<f64>,
+    /// Evidence folder (default `rhvm-evidence`).
+    pub evidence_dir: PathBuf,
+    /// A visible track is re-recorded every this many seconds (default 5).
+    pub evidence_interval_s: f64,
+    /// Access tokens (`None`: random ones).
+    pub tokens: Option<Tokens>,
+    /// TLS (default [`TlsMode::Auto`]: on for any address but loopback).
+    pub tls: TlsMode,
+    /// Initial camera settings.
+    pub settings: CameraSettings,
+    /// Control commands per second per session (default 5), and burst (10).
+    pub control_rate: f64,
+    /// Control burst.
+    pub control_burst: f64,
+}
+
+impl Default for StationConfig {
+    fn default() -> Self {
+        Self {
+            cameras: Vec::new(),
+            width: 1280,
+            height: 720,
+            fps: 8.0,
+            bind: SocketAddr::from(([127, 0, 0, 1], 8080)),
+            link_kbps: None,
+            evidence_dir: PathBuf::from("rhvm-evidence"),
+            evidence_interval_s: 5.0,
+            tokens: None,
+            tls: TlsMode::Auto,
+            settings: CameraSettings::default(),
+            control_rate: 5.0,
+            control_burst: 10.0,
+        }
+    }
+}
+
+/// Live counters (all monotonic except `clients`).
+#[derive(Debug, Default)]
+pub struct StationStats {
+    /// Frames processed, per camera.
+    pub frames: Vec<AtomicU64>,
+    /// Frames whose processing failed.
+    pub frame_errors: AtomicU64,
+    /// Longest single frame step, µs (processing only, not pacing).
+    pub max_step_us: AtomicU64,
+    /// Clients connected now.
+    pub clients: AtomicU64,
+    /// Clients ever connected to the stream.
+    pub clients_total: AtomicU64,
+    /// Clients dropped for falling too far behind.
+    pub slow_clients_dropped: AtomicU64,
+    /// Messages from stream clients (ignored) and malformed control messages.
+    pub junk_messages: AtomicU64,
+    /// Metadata messages sent (all clients).
+    pub meta_sent: AtomicU64,
+    /// Video messages sent (all clients).
+    pub video_sent: AtomicU64,
+    /// Video messages not sent because the client's link was full.
+    pub video_dropped: AtomicU64,
+    /// Control commands carried out.
+    pub commands_ok: AtomicU64,
+    /// Control commands refused (malformed, out of range, rate limited).
+    pub commands_rejected: AtomicU64,
+    /// Pictures encoded for the stream (all cameras).
+    pub pictures: AtomicU64,
+    /// Bytes of those pictures.
+    pub picture_bytes: AtomicU64,
+}
+
+impl StationStats {
+    /// Total frames processed over all cameras.
+    #[must_use]
+    pub fn total_frames(&self) -> u64 {
+        self.frames.iter().map(|f| f.load(Ordering::Relaxed)).sum()
+    }
+}
+
+/// One message to every stream client.
+#[derive(Debug)]
+struct Packet {
+    camera: u16,
+    meta: Arc<str>,
+    video: Option<Bytes>,
+}
+
+#[derive(Debug)]
+struct CamControl {
+    settings: Mutex<CameraSettings>,
+    version: AtomicU64,
+    snapshot: AtomicBool,
+}
+
+#[derive(Debug, Serialize, Clone)]
+struct CamInfo {
+    id: u16,
+    name: String,
+    width: u32,
+    height: u32,
+}
+
+struct Shared {
+    tokens: Tokens,
+    cams: Vec<CamInfo>,
+    control: Vec<CamControl>,
+    tx: broadcast::Sender<Arc<Packet>>,
+    recording: AtomicBool,
+    evidence: Arc<EvidenceRecorder>,
+    stats: Arc<StationStats>,
+    link_bps: Option<f64>,
+    control_rate: f64,
+    control_burst: f64,
+    tls: bool,
+}
+
+/// A running station. Dropping it (or [`Station::stop`]) shuts it down.
+pub struct Station {
+    shared: Arc<Shared>,
+    addr: SocketAddr,
+    stop: Arc<AtomicBool>,
+    threads: Vec<JoinHandle<()>>,
+    shutdown: Option<tokio::sync::oneshot::Sender<()>>,
+    runtime: Option<tokio::runtime::Runtime>,
+    cert_pem: Option<String>,
+}
+
+impl std::fmt::Debug for Station {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        f.debug_struct("Station").field("addr", &self.addr).finish_non_exhaustive()
+    }
+}
+
+impl Station {
+    /// Starts the station: builds every camera's pipeline, opens the
+    /// evidence folder, binds the address and starts serving.
+    ///
+    /// # Errors
+    /// [`StationError::Camera`]/[`StationError::Pipeline`] for a camera
+    /// that cannot run, [`StationError::InvalidParameter`] for a bad
+    /// configuration (no camera, a non-loopback address without TLS, …),
+    /// [`StationError::Io`] when the address cannot be bound or the
+    /// evidence folder created, [`StationError::Tls`].
+    pub fn start(cfg: StationConfig) -> Result<Self> {
+        if cfg.cameras.is_empty() || cfg.cameras.len() > 16 {
+            return Err(StationError::InvalidParameter {
+                name: "cameras",
+                reason: format!("need 1 to 16 cameras, got {}", cfg.cameras.len()),
+            });
+        }
+        if !(cfg.fps.is_finite() && cfg.fps > 0.0 && cfg.fps <= 60.0) {
+            return Err(StationError::InvalidParameter {
+                name: "fps",
+                reason: format!("must be in (0, 60], got {}", cfg.fps),
+            });
+        }
+        if let Some(k) = cfg.link_kbps
+            && !(k.is_finite() && (16.0..=10_000_000.0).contains(&k))
+        {
+            return Err(StationError::InvalidParameter {
+                name: "link_kbps",
+                reason: format!("must be in [16, 10⁷] kb/s, got {k}"),
+            });
+        }
+        TokenBucket::new(cfg.control_rate, cfg.control_burst)?;
+        let tls = cfg.tls.resolve(&cfg.bind)?;
+        let tokens = match cfg.tokens.clone() {
+            Some(t) => t,
+            None => Tokens::random()?,
+        };
+        let mut pipelines = Vec::new();
+        for (i, spec) in cfg.cameras.iter().enumerate() {
+            pipelines.push(Pipeline::new(i as u16, spec, cfg.width, cfg.height, cfg.settings.clone())?);
+        }
+        let evidence = Arc::new(EvidenceRecorder::open(&cfg.evidence_dir)?);
+        let stats = Arc::new(StationStats {
+            frames: (0..pipelines.len()).map(|_| AtomicU64::new(0)).collect(),
+            ..StationStats::default()
+        });
+        let (tx, _) = broadcast::channel(512);
+        let cams = pipelines
+            .iter()
+            .map(|p| CamInfo { id: p.id(), name: p.spec().spec.clone(), width: cfg.width, height: cfg.height })
+            .collect();
+        let control = pipelines
+            .iter()
+            .map(|p| CamControl {
+                settings: Mutex::new(p.settings().clone()),
+                version: AtomicU64::new(0),
+                snapshot: AtomicBool::new(false),
+            })
+            .collect();
+        let shared = Arc::new(Shared {
+            tokens,
+            cams,
+            control,
+            tx,
+            recording: AtomicBool::new(false),
+            evidence,
+            stats,
+            link_bps: cfg.link_kbps.map(|k| k * 1000.0),
+            control_rate: cfg.control_rate,
+            control_burst: cfg.control_burst,
+            tls: tls.is_some(),
+        });
+        let runtime = tokio::runtime::Builder::new_multi_thread()
+            .worker_threads(2)
+            .thread_name("station-net")
+            .enable_all()
+            .build()
+            .map_err(|e| StationError::io("start the async runtime", &e))?;
+        let listener = runtime
+            .block_on(tokio::net::TcpListener::bind(cfg.bind))
+            .map_err(|e| StationError::io(format!("bind {}", cfg.bind), &e))?;
+        let addr = listener.local_addr().map_err(|e| StationError::io("local address", &e))?;
+        let app = router(shared.clone());
+        let (shutdown, rx) = tokio::sync::oneshot::channel::<()>();
+        let cert_pem = tls.as_ref().map(|t| t.cert_pem.clone());
+        match tls {
+            None => {
+                runtime.spawn(async move {
+                    let _ = axum::serve(listener, app.into_make_service())
+                        .with_graceful_shutdown(async move {
+                            let _ = rx.await;
+                        })
+                        .await;
+                });
+            }
+            Some(t) => {
+                runtime.spawn(serve_tls(listener, t.config, app, rx));
+            }
+        }
+        let stop = Arc::new(AtomicBool::new(false));
+        let n_cams = pipelines.len();
+        let mut threads = Vec::new();
+        for p in pipelines {
+            let (sh, st) = (shared.clone(), stop.clone());
+            let (fps, interval) = (cfg.fps, cfg.evidence_interval_s);
+            let name = format!("camera-{}", p.id());
+            let h = std::thread::Builder::new()
+                .name(name)
+                .spawn(move || camera_loop(p, &sh, &st, fps, interval, n_cams))
+                .map_err(|e| StationError::io("spawn a camera thread", &e))?;
+            threads.push(h);
+        }
+        Ok(Self { shared, addr, stop, threads, shutdown: Some(shutdown), runtime: Some(runtime), cert_pem })
+    }
+
+    /// The address it listens on.
+    #[must_use]
+    pub fn addr(&self) -> SocketAddr {
+        self.addr
+    }
+
+    /// Whether it serves TLS.
+    #[must_use]
+    pub fn is_tls(&self) -> bool {
+        self.shared.tls
+    }
+
+    /// The self-signed or given certificate (PEM), when serving TLS.
+    #[must_use]
+    pub fn certificate_pem(&self) -> Option<&str> {
+        self.cert_pem.as_deref()
+    }
+
+    /// The page's URL with the operator token.
+    #[must_use]
+    pub fn url(&self) -> String {
+        let scheme = if self.shared.tls { "https" } else { "http" };
+        format!("{scheme}://{}/?token={}", self.addr, self.shared.tokens.operator())
+    }
+
+    /// The tokens.
+    #[must_use]
+    pub fn tokens(&self) -> &Tokens {
+        &self.shared.tokens
+    }
+
+    /// The live counters.
+    #[must_use]
+    pub fn stats(&self) -> &Arc<StationStats> {
+        &self.shared.stats
+    }
+
+    /// The evidence recorder (its folder and counters).
+    #[must_use]
+    pub fn evidence(&self) -> &EvidenceRecorder {
+        &self.shared.evidence
+    }
+
+    /// Stops the cameras, the server and the evidence writer (every queued
+    /// record is written first).
+    pub fn stop(mut self) {
+        self.shut();
+    }
+
+    fn shut(&mut self) {
+        self.stop.store(true, Ordering::SeqCst);
+        for t in self.threads.drain(..) {
+            let _ = t.join();
+        }
+        if let Some(s) = self.shutdown.take() {
+            let _ = s.send(());
+        }
+        if let Some(rt) = self.runtime.take() {
+            rt.shutdown_timeout(Duration::from_secs(2));
+        }
+        self.shared.evidence.finish();
+    }
+}
+
+impl Drop for Station {
+    fn drop(&mut self) {
+        self.shut();
+    }
+}
+
+#[derive(Serialize)]
+struct MetaMsg<'a> {
+    #[serde(rename = "type")]
+    kind: &'static str,
+    video: bool,
+    #[serde(flatten)]
+    rec: &'a crate::FrameRecord,
+}
+
+fn camera_loop(mut p: Pipeline, sh: &Shared, stop: &AtomicBool, fps: f64, interval_s: f64, n_cams: usize) {
+    let id = p.id();
+    let ctl = &sh.control[usize::from(id)];
+    let name = p.spec().spec.clone();
+    // The video budget: 80 % of the link (the rest: metadata and framing), shared by the cameras.
+    let budget = sh.link_bps.map_or(1e12, |b| 0.8 * b / n_cams as f64);
+    let Ok(mut rate) = RateController::new(RateConfig::new(budget.max(8000.0), fps)) else { return };
+    let Ok(mut policy) = SightingPolicy::new(interval_s) else { return };
+    let mut seen_version = 0;
+    let mut jpeg = Vec::new();
+    let mut gray = rhvm_core::GrayImage::new(0, 0);
+    let start = Instant::now();
+    let period = Duration::from_secs_f64(1.0 / fps);
+    let mut next_due = Instant::now();
+    let mut last_recorded = f64::NEG_INFINITY;
+    while !stop.load(Ordering::SeqCst) {
+        let t_step = Instant::now();
+        let v = ctl.version.load(Ordering::SeqCst);
+        if v != seen_version {
+            seen_version = v;
+            if let Ok(s) = ctl.settings.lock() {
+                let _ = p.set_settings(s.clone());
+            }
+        }
+        let rec = match p.step() {
+            Ok(r) => r,
+            Err(_) => {
+                sh.stats.frame_errors.fetch_add(1, Ordering::Relaxed);
+                std::thread::sleep(period);
+                continue;
+            }
+        };
+        sh.stats.frames[usize::from(id)].fetch_add(1, Ordering::Relaxed);
+        // Evidence: sightings, snapshots, recording (never blocks).
+        for s in policy.sightings(&rec) {
+            sh.evidence.submit(&name, &rec, p.image(), s.reason, Some(s.track));
+        }
+        if ctl.snapshot.swap(false, Ordering::SeqCst) {
+            sh.evidence.submit(&name, &rec, p.image(), "snapshot", None);
+        }
+        let now_s = start.elapsed().as_secs_f64();
+        if sh.recording.load(Ordering::SeqCst) && now_s - last_recorded >= 1.0 {
+            last_recorded = now_s;
+            sh.evidence.submit(&name, &rec, p.image(), "recording", None);
+        }
+        // Video, when the budget allows this frame.
+        let due = rate.due(now_s);
+        let encoded = due
+            && if budget < GRAY_BELOW_BPS {
+                jpeg_gray_into(p.image(), rate.quality(), &mut gray, &mut jpeg).is_ok()
+            } else {
+                jpeg_into(p.image(), rate.quality(), &mut jpeg).is_ok()
+            };
+        let video = if encoded {
+            rate.update(jpeg.len());
+            sh.stats.pictures.fetch_add(1, Ordering::Relaxed);
+            sh.stats.picture_bytes.fetch_add(jpeg.len() as u64, Ordering::Relaxed);
+            let mut b = Vec::with_capacity(VIDEO_HEADER_BYTES + jpeg.len());
+            b.push(CODEC_JPEG);
+            b.extend_from_slice(&id.to_le_bytes());
+            b.extend_from_slice(&rec.frame.to_le_bytes());
+            b.extend_from_slice(&jpeg);
+            Some(Bytes::from(b))
+        } else {
+            None
+        };
+        let meta = serde_json::to_string(&MetaMsg { kind: "meta", video: video.is_some(), rec: &rec })
+            .unwrap_or_else(|_| String::from("{}"));
+        let _ = sh.tx.send(Arc::new(Packet { camera: id, meta: meta.into(), video }));
+        let us = t_step.elapsed().as_micros() as u64;
+        sh.stats.max_step_us.fetch_max(us, Ordering::Relaxed);
+        next_due += period;
+        let now = Instant::now();
+        if next_due > now {
+            std::thread::sleep(next_due - now);
+        } else {
+            next_due = now;
+        }
+    }
+}
+
+fn router(sh: Arc<Shared>) -> Router {
+    Router::new()
+        .route("/", get(|| async { ([(header::CONTENT_TYPE, "text/html; charset=utf-8")], INDEX_HTML) }))
+        .route("/app.js", get(|| async { ([(header::CONTENT_TYPE, "text/javascript; charset=utf-8")], APP_JS) }))
+        .route("/style.css", get(|| async { ([(header::CONTENT_TYPE, "text/css; charset=utf-8")], STYLE_CSS) }))
+        .route("/api/info", get(info))
+        .route("/api/evidence", get(evidence_index))
+        .route("/evidence/{*path}", get(evidence_file))
+        .route("/report", get(report))
+        .route("/ws", get(stream_ws))
+        .route("/control", get(control_ws))
+        .layer(middleware::from_fn_with_state(sh.clone(), auth))
+        .with_state(sh)
+}
+
+const COOKIE: &str = "rhvm_token";
+
+fn presented_token(req: &Request) -> (Option<String>, bool) {
+    if let Some(q) = req.uri().query() {
+        for kv in q.split('&') {
+            if let Some(v) = kv.strip_prefix("token=") {
+                return (Some(v.to_string()), true);
+            }
+        }
+    }
+    if let Some(h) = req.headers().get(header::AUTHORIZATION).and_then(|v| v.to_str().ok())
+        && let Some(t) = h.strip_prefix("Bearer ")
+    {
+        return (Some(t.trim().to_string()), false);
+    }
+    for c in req.headers().get_all(header::COOKIE) {
+        if let Ok(s) = c.to_str() {
+            for part in s.split(';') {
+                if let Some(v) = part.trim().strip_prefix("rhvm_token=") {
+                    return (Some(v.to_string()), false);
+                }
+            }
+        }
+    }
+    (None, false)
+}
+
+async fn auth(State(sh): State<Arc<Shared>>, mut req: Request, next: Next) -> Response {
+    let (tok, from_query) = presented_token(&req);
+    let Some(role) = tok.as_deref().and_then(|t| sh.tokens.role(t)) else {
+        let mut r = (StatusCode::UNAUTHORIZED, "401 unauthorised: a valid token is required\n").into_response();
+        r.headers_mut().insert(header::WWW_AUTHENTICATE, HeaderValue::from_static("Bearer"));
+        return r;
+    };
+    req.extensions_mut().insert(role);
+    let mut resp = next.run(req).await;
+    if from_query && let Some(t) = tok {
+        let secure = if sh.tls { "; Secure" } else { "" };
+        if let Ok(v) = HeaderValue::from_str(&format!("{COOKIE}={t}; HttpOnly; SameSite=Strict; Path=/{secure}")) {
+            resp.headers_mut().insert(header::SET_COOKIE, v);
+        }
+    }
+    resp
+}
+
+async fn info(State(sh): State<Arc<Shared>>, axum::Extension(role): axum::Extension<Role>) -> Response {
+    let v = serde_json::json!({
+        "cameras": sh.cams, "link_kbps": sh.link_bps.map(|b| b / 1000.0),
+        "role": if role == Role::Operator { "operator" } else { "viewer" }, "tls": sh.tls,
+    });
+    ([(header::CONTENT_TYPE, "application/json")], v.to_string()).into_response()
+}
+
+async fn evidence_index(State(sh): State<Arc<Shared>>) -> Response {
+    match read_index(sh.evidence.dir()) {
+        Ok(v) => ([(header::CONTENT_TYPE, "application/json")], serde_json::to_string(&v).unwrap_or_default())
+            .into_response(),
+        Err(e) => (StatusCode::INTERNAL_SERVER_ERROR, e.to_string()).into_response(),
+    }
+}
+
+async fn evidence_file(State(sh): State<Arc<Shared>>, AxPath(path): AxPath<String>) -> Response {
+    let Ok(full) = resolve_inside(sh.evidence.dir(), &path) else {
+        return (StatusCode::NOT_FOUND, "not found\n").into_response();
+    };
+    let ct = match full.extension().and_then(|e| e.to_str()) {
+        Some("jpg") => "image/jpeg",
+        Some("html") => "text/html; charset=utf-8",
+        Some("jsonl" | "json") => "application/json",
+        _ => "application/octet-stream",
+    };
+    match tokio::task::spawn_blocking(move || std::fs::read(full)).await {
+        Ok(Ok(b)) => ([(header::CONTENT_TYPE, ct)], Body::from(b)).into_response(),
+        _ => (StatusCode::NOT_FOUND, "not found\n").into_response(),
+    }
+}
+
+async fn report(State(sh): State<Arc<Shared>>) -> Response {
+    match read_index(sh.evidence.dir()) {
+        Ok(v) => {
+            let html = report_html(&v).replacen("<head>", "<head><base href=\"/evidence/\">", 1);
+            ([(header::CONTENT_TYPE, "text/html; charset=utf-8")], html).into_response()
+        }
+        Err(e) => (StatusCode::INTERNAL_SERVER_ERROR, e.to_string()).into_response(),
+    }
+}
+
+/// Largest message a client may send, bytes.
+const MAX_CLIENT_MESSAGE: usize = 16 * 1024;
+/// Metadata messages a client may fall behind by before it is dropped.
+const MAX_META_BACKLOG: usize = 4096;
+
+async fn stream_ws(State(sh): State<Arc<Shared>>, ws: WebSocketUpgrade) -> Response {
+    ws.max_message_size(MAX_CLIENT_MESSAGE).max_frame_size(MAX_CLIENT_MESSAGE).on_upgrade(move |s| stream_client(s, sh))
+}
+
+#[derive(Default)]
+struct Outbox {
+    meta: VecDeque<Arc<str>>,
+    video: Vec<Option<Bytes>>,
+    closed: bool,
+}
+
+async fn stream_client(socket: WebSocket, sh: Arc<Shared>) {
+    sh.stats.clients.fetch_add(1, Ordering::SeqCst);
+    sh.stats.clients_total.fetch_add(1, Ordering::SeqCst);
+    let (mut sink, mut stream) = socket.split();
+    let hello = serde_json::json!({"type": "hello", "cameras": sh.cams, "link_kbps": sh.link_bps.map(|b| b / 1000.0)});
+    let box_ = Arc::new((Mutex::new(Outbox { video: vec![None; sh.cams.len()], ..Outbox::default() }), Notify::new()));
+    let mut rx = sh.tx.subscribe();
+    // Forwarder: drains the broadcast into this client's outbox, keeping
+    // every metadata message and only the newest picture per camera.
+    let (b2, s2) = (box_.clone(), sh.clone());
+    let forward = tokio::spawn(async move {
+        loop {
+            let pk = match rx.recv().await {
+                Ok(p) => p,
+                Err(broadcast::error::RecvError::Lagged(_)) => continue,
+                Err(broadcast::error::RecvError::Closed) => break,
+            };
+            let Ok(mut o) = b2.0.lock() else { break };
+            if o.closed {
+                break;
+            }
+            if o.meta.len() >= MAX_META_BACKLOG {
+                o.closed = true;
+                s2.stats.slow_clients_dropped.fetch_add(1, Ordering::SeqCst);
+                drop(o);
+                b2.1.notify_one();
+                break;
+            }
+            o.meta.push_back(pk.meta.clone());
+            if let Some(v) = &pk.video {
+                let c = usize::from(pk.camera);
+                if c < o.video.len() {
+                    if o.video[c].is_some() {
+                        s2.stats.video_dropped.fetch_add(1, Ordering::Relaxed);
+                    }
+                    o.video[c] = Some(v.clone());
+                }
+            }
+            drop(o);
+            b2.1.notify_one();
+        }
+    });
+    // Reader: the stream channel takes no input; anything sent is counted
+    // and ignored, and a broken or oversized message ends the session.
+    let (b3, s3) = (box_.clone(), sh.clone());
+    let reader = tokio::spawn(async move {
+        while let Some(m) = stream.next().await {
+            match m {
+                Ok(Message::Close(_)) | Err(_) => break,
+                Ok(Message::Ping(_) | Message::Pong(_)) => {}
+                Ok(_) => {
+                    s3.stats.junk_messages.fetch_add(1, Ordering::Relaxed);
+                }
+            }
+        }
+        if let Ok(mut o) = b3.0.lock() {
+            o.closed = true;
+        }
+        b3.1.notify_one();
+    });
+    // Writer, paced to the link budget: metadata always, pictures when the
+    // bucket has room (otherwise they wait and are replaced by newer ones).
+    let mut bucket = sh.link_bps.and_then(|b| TokenBucket::new(0.95 * b / 8.0, 0.95 * b / 8.0 * 0.5).ok());
+    let t0 = Instant::now();
+    let mut ok = sink.send(Message::Text(hello.to_string().into())).await.is_ok();
+    while ok {
+        box_.1.notified().await;
+        loop {
+            let (metas, closed) = {
+                let Ok(mut o) = box_.0.lock() else { return };
+                (o.meta.drain(..).collect::<Vec<_>>(), o.closed)
+            };
+            if closed {
+                ok = false;
+                break;
+            }
+            for m in metas {
+                if let Some(b) = bucket.as_mut() {
+                    b.take_debt(t0.elapsed().as_secs_f64(), m.len() as f64 + 8.0);
+                }
+                if sink.send(Message::Text(m.as_ref().into())).await.is_err() {
+                    ok = false;
+                    break;
+                }
+                sh.stats.meta_sent.fetch_add(1, Ordering::Relaxed);
+            }
+            if !ok {
+                break;
+            }
+            let ncam = sh.cams.len();
+            let mut sent_any = false;
+            for c in 0..ncam {
+                let room = bucket.as_mut().is_none_or(|b| b.available(t0.elapsed().as_secs_f64()) >= 0.0);
+                if !room {
+                    break;
+                }
+                let v = box_.0.lock().ok().and_then(|mut o| o.video[c].take());
+                if let Some(v) = v {
+                    if let Some(b) = bucket.as_mut() {
+                        b.take_debt(t0.elapsed().as_secs_f64(), v.len() as f64 + 14.0);
+                    }
+                    if sink.send(Message::Binary(v)).await.is_err() {
+                        ok = false;
+                        break;
+                    }
+                    sh.stats.video_sent.fetch_add(1, Ordering::Relaxed);
+                    sent_any = true;
+                }
+            }
+            let pending =
+                box_.0.lock().map(|o| !o.meta.is_empty() || o.video.iter().any(Option::is_some)).unwrap_or(false);
+            if !ok || !pending {
+                break;
+            }
+            if !sent_any {
+                // Pictures wait for the bucket: check again shortly (metadata still flows).
+                let wait = bucket.as_mut().map_or(0.0, |b| {
+                    -b.available(t0.elapsed().as_secs_f64()) / (0.95 * sh.link_bps.unwrap_or(1.0) / 8.0)
+                });
+                tokio::select! {
+                    () = tokio::time::sleep(Duration::from_secs_f64(wait.clamp(0.001, 0.5))) => {}
+                    () = box_.1.notified() => {}
+                }
+            }
+        }
+    }
+    if let Ok(mut o) = box_.0.lock() {
+        o.closed = true;
+    }
+    forward.abort();
+    reader.abort();
+    let _ = sink.close().await;
+    sh.stats.clients.fetch_sub(1, Ordering::SeqCst);
+}
+
+async fn control_ws(
+    State(sh): State<Arc<Shared>>,
+    axum::Extension(role): axum::Extension<Role>,
+    ws: WebSocketUpgrade,
+) -> Response {
+    if role != Role::Operator {
+        return (StatusCode::FORBIDDEN, "403 forbidden: control needs the operator token\n").into_response();
+    }
+    ws.max_message_size(MAX_CLIENT_MESSAGE)
+        .max_frame_size(MAX_CLIENT_MESSAGE)
+        .on_upgrade(move |s| control_client(s, sh))
+}
+
+async fn control_client(mut socket: WebSocket, sh: Arc<Shared>) {
+    let Ok(mut bucket) = TokenBucket::new(sh.control_rate, sh.control_burst) else { return };
+    let t0 = Instant::now();
+    let mut strikes = 0u32;
+    while let Some(Ok(m)) = socket.recv().await {
+        let ack = match m {
+            Message::Text(t) => {
+                if bucket.try_take(t0.elapsed().as_secs_f64(), 1.0) {
+                    match parse_request(t.as_str()) {
+                        Ok(r) => match execute(&sh, &r.command) {
+                            Ok(msg) => Ack::ok(r.id, msg),
+                            Err(e) => Ack::err(Some(r.id), e.to_string()),
+                        },
+                        Err(e) => {
+                            sh.stats.junk_messages.fetch_add(1, Ordering::Relaxed);
+                            Ack::err(None, e.to_string())
+                        }
+                    }
+                } else {
+                    Ack::err(None, "rate limited: too many commands")
+                }
+            }
+            Message::Binary(_) => {
+                sh.stats.junk_messages.fetch_add(1, Ordering::Relaxed);
+                Ack::err(None, "binary messages are not commands")
+            }
+            Message::Close(_) => break,
+            _ => continue,
+        };
+        if ack.ok {
+            strikes = 0;
+            sh.stats.commands_ok.fetch_add(1, Ordering::Relaxed);
+        } else {
+            strikes += 1;
+            sh.stats.commands_rejected.fetch_add(1, Ordering::Relaxed);
+        }
+        let text = serde_json::to_string(&ack).unwrap_or_default();
+        if socket.send(Message::Text(text.into())).await.is_err() || strikes > 100 {
+            break;
+        }
+    }
+}
+
+fn execute(sh: &Shared, cmd: &Command) -> Result<String> {
+    let targets = |camera: Option<u16>| -> Result<Vec<usize>> {
+        match camera {
+            None => Ok((0..sh.control.len()).collect()),
+            Some(c) if usize::from(c) < sh.control.len() => Ok(vec![usize::from(c)]),
+            Some(c) => Err(StationError::Command(format!("no camera {c}"))),
+        }
+    };
+    let update = |camera: Option<u16>, f: &dyn Fn(&mut CameraSettings)| -> Result<Vec<usize>> {
+        let ids = targets(camera)?;
+        for &i in &ids {
+            let ctl = &sh.control[i];
+            let mut g = ctl.settings.lock().map_err(|_| StationError::Command("settings lock poisoned".into()))?;
+            let mut s = g.clone();
+            f(&mut s);
+            s.validate().map_err(|e| StationError::Command(e.to_string()))?;
+            *g = s;
+            ctl.version.fetch_add(1, Ordering::SeqCst);
+        }
+        Ok(ids)
+    };
+    Ok(match *cmd {
+        Command::SetZoneRadius { camera, radius_m } => {
+            let ids = update(camera, &|s| s.zone_radius_m = radius_m)?;
+            format!("zone radius {radius_m} m on cameras {ids:?}")
+        }
+        Command::SetCameraHeight { camera, height_m } => {
+            let ids = update(camera, &|s| s.camera_height_m = Some(height_m))?;
+            format!("camera height {height_m} m on cameras {ids:?}")
+        }
+        Command::SetSource { camera, distance_m, bearing_deg } => {
+            let ids = update(camera, &|s| {
+                s.source_distance_m = distance_m;
+                s.source_bearing_rad = bearing_deg.to_radians();
+            })?;
+            format!("source at {distance_m} m, {bearing_deg}° on cameras {ids:?}")
+        }
+        Command::SetDehaze { camera, on } => {
+            let ids = update(camera, &|s| s.dehaze = on)?;
+            format!("dehazing {} on cameras {ids:?}", if on { "on" } else { "off" })
+        }
+        Command::StartRecording => {
+            sh.recording.store(true, Ordering::SeqCst);
+            "recording".into()
+        }
+        Command::StopRecording => {
+            sh.recording.store(false, Ordering::SeqCst);
+            "recording stopped".into()
+        }
+        Command::Snapshot { camera } => {
+            let ids = targets(camera)?;
+            for &i in &ids {
+                sh.control[i].snapshot.store(true, Ordering::SeqCst);
+            }
+            format!("snapshot of cameras {ids:?}")
+        }
+        Command::ExportReport => {
+            let p = export_report(sh.evidence.dir())?;
+            format!("report written to {}", p.display())
+        }
+    })
+}
