@@ -32,11 +32,29 @@ fn http(addr: SocketAddr, method: &str, path: &str, body: Option<&Value>) -> Val
         body.len()
     );
     s.write_all(req.as_bytes()).unwrap();
+    // Read the headers, then exactly Content-Length bytes (chromedriver may
+    // keep the connection open).
     let mut buf = Vec::new();
-    s.read_to_end(&mut buf).unwrap();
-    let text = String::from_utf8_lossy(&buf);
-    let (_, b) = text.split_once("\r\n\r\n").unwrap_or(("", ""));
-    serde_json::from_str(b).unwrap_or(Value::Null)
+    let mut chunk = [0u8; 65536];
+    let (head_end, len) = loop {
+        let n = s.read(&mut chunk).unwrap();
+        assert!(n > 0, "connection closed before the headers");
+        buf.extend_from_slice(&chunk[..n]);
+        if let Some(i) = buf.windows(4).position(|w| w == b"\r\n\r\n") {
+            let head = String::from_utf8_lossy(&buf[..i]).to_lowercase();
+            let len = head
+                .lines()
+                .find_map(|l| l.strip_prefix("content-length:").map(|v| v.trim().parse::<usize>().unwrap()))
+                .unwrap_or(0);
+            break (i + 4, len);
+        }
+    };
+    while buf.len() < head_end + len {
+        let n = s.read(&mut chunk).unwrap();
+        assert!(n > 0, "connection closed inside the body");
+        buf.extend_from_slice(&chunk[..n]);
+    }
+    serde_json::from_slice(&buf[head_end..head_end + len]).unwrap_or(Value::Null)
 }
 
 impl Driver {
