@@ -49,9 +49,9 @@ pub mod clean;
 pub mod dataset;
 pub mod descriptor;
 pub mod detector;
+mod error;
 pub mod events;
 pub mod labels;
-mod error;
 pub mod model;
 pub mod roc;
 pub mod svm;
@@ -61,8 +61,8 @@ pub use error::ArcsError;
 pub use model::{ArcsModel, MODEL_FORMAT_VERSION, RbfSvc, Scaler};
 pub use roc::{Confusion, OperatingRule, RocPoint, auc, roc_curve};
 pub use train::{
-    CleaningComparison, Dataset, Evaluation, GridPoint, StageTimes, TrainConfig, TrainReport,
-    compare_cleaning, evaluate, stratified_folds, tomek_ranking, tomek_ranking_cv, train,
+    CleaningComparison, Dataset, Evaluation, GridPoint, StageTimes, TrainConfig, TrainReport, compare_cleaning,
+    evaluate, stratified_folds, tomek_ranking, tomek_ranking_cv, train,
 };
 
 /// Convenient result alias for this crate.

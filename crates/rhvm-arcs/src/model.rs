@@ -2,7 +2,7 @@
 //! the saved ARCS model (scaler + SVM + parameters + feature names +
 //! format version) as JSON.
 
-use crate::svm::{dot, row_sq_norms};
+use crate::svm::{CachedRbfKernel, DenseKernel, SmoOptions, dot, row_sq_norms, solve_smo, sq_distance_matrix};
 use crate::{ArcsError, Result};
 use serde::{Deserialize, Serialize};
 
@@ -155,6 +155,48 @@ impl RbfSvc {
             }
         }
         Self::new(gamma, rho, dim, sv, coef)
+    }
+
+    /// Fits an RBF C-SVC (box `c`, both classes) to a row-major `n × dim`
+    /// matrix by [`solve_smo`]: with a precomputed dense kernel when its
+    /// `4 n²` bytes fit in `cache_bytes`, otherwise with the LRU row cache
+    /// ([`CachedRbfKernel`]) bounded by `cache_bytes`.
+    ///
+    /// # Errors
+    /// [`ArcsError::DimensionMismatch`] / [`ArcsError::NonFinite`] for bad
+    /// data, [`ArcsError::InvalidParameter`] for bad `c`, `gamma` or
+    /// options, [`ArcsError::NoPositives`] / [`ArcsError::NoNegatives`].
+    pub fn fit(
+        data: &[f32],
+        dim: usize,
+        labels: &[bool],
+        c: f64,
+        gamma: f64,
+        opts: &SmoOptions,
+        cache_bytes: usize,
+    ) -> Result<Self> {
+        let n = labels.len();
+        if dim == 0 || data.len() != n * dim {
+            return Err(ArcsError::DimensionMismatch { expected: n * dim, found: data.len() });
+        }
+        if let Some(p) = data.iter().position(|v| !v.is_finite()) {
+            return Err(ArcsError::NonFinite { row: p / dim, col: p % dim });
+        }
+        if !(gamma.is_finite() && gamma > 0.0) {
+            return Err(ArcsError::InvalidParameter {
+                name: "gamma",
+                reason: format!("must be finite and > 0, got {gamma}"),
+            });
+        }
+        let sol = if n.saturating_mul(n).saturating_mul(4) <= cache_bytes {
+            let d = sq_distance_matrix(data, dim);
+            let mut k = DenseKernel::rbf_from_sq_distances(&d, n, gamma)?;
+            solve_smo(&mut k, labels, c, c, opts)?
+        } else {
+            let mut k = CachedRbfKernel::new(data, dim, gamma, cache_bytes)?;
+            solve_smo(&mut k, labels, c, c, opts)?
+        };
+        Self::from_dual(data, dim, labels, &sol.alpha, sol.rho, gamma)
     }
 
     /// A classifier from its parts (checked).

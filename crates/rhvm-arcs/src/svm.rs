@@ -366,7 +366,7 @@ pub struct SmoOptions {
     /// Stopping tolerance on the maximal KKT violation `m(α) − M(α)`
     /// (libsvm's `-e`, default 1e-3).
     pub tol: f64,
-    /// Iteration cap (default `max(10⁷, 100 n)`, as libsvm).
+    /// Iteration cap (default 10⁷; never below `100 n`, as libsvm).
     pub max_iter: usize,
     /// Shrink bounded variables out of the active set (libsvm's `-h 1`).
     pub shrinking: bool,

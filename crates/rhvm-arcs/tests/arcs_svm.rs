@@ -494,3 +494,28 @@ fn cleaning_comparison_runs_both_arms() {
     assert!(cmp.with_eval.auc > 0.85 && cmp.without_eval.auc > 0.8);
     assert_eq!(cmp.with_eval.scores.len(), te.len());
 }
+
+#[test]
+fn rbf_svc_fit_dense_and_lru_agree() {
+    let dim = 6;
+    let (x, y) = blobs(30, 50, dim, 1.2, 41);
+    let opts = SmoOptions::default();
+    let dense = RbfSvc::fit(&x, dim, &y, 3.0, 0.15, &opts, 1 << 20).unwrap();
+    let lru = RbfSvc::fit(&x, dim, &y, 3.0, 0.15, &opts, 10 * 4 * 80).unwrap();
+    let (xt, _) = blobs(20, 20, dim, 1.2, 42);
+    for row in xt.chunks(dim) {
+        let a = dense.decision_scaled(row).unwrap();
+        let b = lru.decision_scaled(row).unwrap();
+        assert!((a - b).abs() < 1e-3, "{a} vs {b}");
+    }
+    let mut bad = x.clone();
+    bad[7] = f32::INFINITY;
+    assert_eq!(
+        RbfSvc::fit(&bad, dim, &y, 3.0, 0.15, &opts, 1 << 20).unwrap_err(),
+        ArcsError::NonFinite { row: 1, col: 1 }
+    );
+    assert!(matches!(
+        RbfSvc::fit(&x, dim, &y, 3.0, 0.0, &opts, 1 << 20).unwrap_err(),
+        ArcsError::InvalidParameter { .. }
+    ));
+}
