@@ -519,3 +519,38 @@ fn rbf_svc_fit_dense_and_lru_agree() {
         ArcsError::InvalidParameter { .. }
     ));
 }
+
+fn small_model_json() -> String {
+    static JSON: std::sync::OnceLock<String> = std::sync::OnceLock::new();
+    JSON.get_or_init(make_small_model_json).clone()
+}
+
+#[allow(clippy::unwrap_used)]
+fn make_small_model_json() -> String {
+    let tr = descriptor_set(12, 60, 2, 4, 55);
+    let cfg = TrainConfig { folds: 3, ..TrainConfig::default() };
+    train(&tr, &cfg).unwrap().model.to_json().unwrap()
+}
+
+proptest! {
+    #![proptest_config(ProptestConfig::with_cases(200))]
+
+    /// Mutated model files never panic: every outcome is a model that
+    /// passed the checks or a typed error.
+    #[test]
+    fn mutated_model_json_never_panics(pos in 0usize..10_000, len in 0usize..40, byte in 0u8..128, cut in 0usize..10_000) {
+        let json = small_model_json();
+        let mut b = json.into_bytes();
+        let p = pos % b.len();
+        let end = (p + len).min(b.len());
+        for v in &mut b[p..end] {
+            *v = byte;
+        }
+        b.truncate(b.len() - cut % 50);
+        let text = String::from_utf8_lossy(&b);
+        if let Ok(m) = ArcsModel::from_json(&text) {
+            let x = vec![0.0f32; m.n_columns];
+            prop_assert!(m.decision_function(&x).is_ok());
+        }
+    }
+}
