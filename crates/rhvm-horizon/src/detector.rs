@@ -362,7 +362,9 @@ impl HorizonDetector {
             self.hist.resize(n, 0.0);
             for &(x, y) in &self.edge_pts {
                 let u = f64::from(y) - slope * (f64::from(x) - xc) + reach;
-                self.hist[u.round() as usize] += 1.0;
+                // u ≥ 1 (reach covers the largest offset): rounding half up
+                // without libm's `round` (no SSE4.1 in the baseline target)
+                self.hist[(u + 0.5) as usize] += 1.0;
             }
             for i in 1..n - 1 {
                 let c = self.hist[i - 1] + self.hist[i] + self.hist[i + 1];
@@ -471,13 +473,12 @@ impl HorizonDetector {
             Preprocess::Gaussian5 | Preprocess::None => (Intensity::Luma, 0),
         };
         let radius_work = (f64::from(radius_full) / sf).round() as usize;
-        let m = stages::EDGE_MARGIN;
-        let (e0, e1) =
-            stages::fixed_band(rows.y0.saturating_sub(m), (rows.y1 + m).min(hd), rows.y1 - rows.y0 + 2 * m, hd);
+        self.bufs.ensure(wd, hd);
+        // exactly the rows the wavelet stage will read (band + filter margins)
+        let (e0, e1) = self.bufs.edge_input_rows(self.edge_mode, rows.y0, rows.y1)?;
         let reach = if matches!(self.cfg.preprocess, Preprocess::Gaussian5) { 2 } else { radius_work };
         let r0 = e0.saturating_sub(reach);
         let r1 = (e1 + reach).min(hd);
-        self.bufs.ensure(wd, hd);
         // Point lists never hold more than every pixel: reserve once, so no
         // frame ever reallocates them.
         for v in [&mut self.edge_pts, &mut self.points] {
@@ -485,7 +486,7 @@ impl HorizonDetector {
                 v.reserve(wd * hd - v.len());
             }
         }
-        reduce_rows_into(frame, su, mode, wd, r0, r1, &mut self.bufs.reduced);
+        reduce_rows_into(frame, su, mode, wd, r0, r1, &mut self.bufs.reduced, &mut self.bufs.reduce_scratch);
         match self.cfg.preprocess {
             Preprocess::DarkChannel { .. } => self.bufs.dark_channel_rows(radius_work, e0, e1)?,
             Preprocess::Gaussian5 => self.bufs.gaussian5_rows(e0, e1),
@@ -530,9 +531,13 @@ impl HorizonDetector {
                 if u.abs() > hw_band {
                     continue;
                 }
-                let i = (u - umin).round();
-                if i >= 0.0 && (i as usize) < nbins {
-                    self.hist[i as usize] += 1.0;
+                // round(u − umin) for the non-negative bins, without libm
+                let r = u - umin;
+                if r > -0.5 {
+                    let i = (r + 0.5) as usize;
+                    if i < nbins {
+                        self.hist[i] += 1.0;
+                    }
                 }
             }
         }

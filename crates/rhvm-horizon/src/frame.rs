@@ -66,7 +66,8 @@ fn luma(p: &[u8]) -> u32 {
 /// `MinChannel` takes the minimum over the `s × s` block and the colour
 /// channels: the dark channel over a square of side `s`, so that a later
 /// disc of radius `r/s` on the reduced grid approximates the full-resolution
-/// disc of radius `r`. `Luma` takes the block mean of the luma.
+/// disc of radius `r`. `Luma` takes the block mean of the luma. `scratch`
+/// holds two rows of bytes (grown once, then reused).
 pub(crate) fn reduce_rows_into(
     frame: FrameRef<'_>,
     s: usize,
@@ -75,6 +76,7 @@ pub(crate) fn reduce_rows_into(
     y0: usize,
     y1: usize,
     dst: &mut [u8],
+    scratch: &mut Vec<u8>,
 ) {
     match frame {
         FrameRef::Rgb(img) => {
@@ -84,13 +86,34 @@ pub(crate) fn reduce_rows_into(
                 let out = &mut dst[yw * wd..(yw + 1) * wd];
                 match mode {
                     Intensity::MinChannel if s == 2 => {
-                        // The common case, unrolled: two rows of two RGB pixels.
-                        let r0 = &raw[(yw * 2) * w * 3..(yw * 2) * w * 3 + wd * 6];
-                        let r1 = &raw[(yw * 2 + 1) * w * 3..(yw * 2 + 1) * w * 3 + wd * 6];
-                        for ((o, a), b) in out.iter_mut().zip(r0.chunks_exact(6)).zip(r1.chunks_exact(6)) {
-                            let ma = a[0].min(a[1]).min(a[2]).min(a[3]).min(a[4]).min(a[5]);
-                            let mb = b[0].min(b[1]).min(b[2]).min(b[3]).min(b[4]).min(b[5]);
-                            *o = ma.min(mb);
+                        // The common case: two rows of two RGB pixels, as
+                        // vectorised byte minima of shifted slices (the
+                        // minimum of six consecutive bytes in three passes),
+                        // then a stride-6 gather.
+                        let n = wd * 6;
+                        let r0 = &raw[(yw * 2) * w * 3..(yw * 2) * w * 3 + n];
+                        let r1 = &raw[(yw * 2 + 1) * w * 3..(yw * 2 + 1) * w * 3 + n];
+                        if scratch.len() < 2 * n + 8 {
+                            scratch.resize(2 * n + 8, 0);
+                        }
+                        let (m, t) = scratch.split_at_mut(n + 8);
+                        let t = &mut t[..n];
+                        // m[i] = min over the two rows (padded with 255)
+                        for ((d, &a), &b) in m[..n].iter_mut().zip(r0).zip(r1) {
+                            *d = a.min(b);
+                        }
+                        m[n..].fill(255);
+                        // t[i] = min(m[i], m[i+1]); m[i] = min(t[i], t[i+2], t[i+4])
+                        for ((d, &a), &b) in t.iter_mut().zip(&m[..n]).zip(&m[1..n + 1]) {
+                            *d = a.min(b);
+                        }
+                        for (((d, &a), &b), &c) in
+                            m[..n - 4].iter_mut().zip(&t[..n - 4]).zip(&t[2..n - 2]).zip(&t[4..n])
+                        {
+                            *d = a.min(b).min(c);
+                        }
+                        for (o, c) in out.iter_mut().zip(m.chunks_exact(6)) {
+                            *o = c[0];
                         }
                     }
                     Intensity::MinChannel => {
@@ -185,7 +208,7 @@ mod tests {
             let (wd, hd) = (13 / s, 9 / s);
             for mode in [Intensity::MinChannel, Intensity::Luma] {
                 let mut dst = vec![0u8; wd * hd];
-                reduce_rows_into(FrameRef::Rgb(&img), s, mode, wd, 0, hd, &mut dst);
+                reduce_rows_into(FrameRef::Rgb(&img), s, mode, wd, 0, hd, &mut dst, &mut Vec::new());
                 for yw in 0..hd {
                     for xw in 0..wd {
                         let vals: Vec<u32> = (0..s * s)

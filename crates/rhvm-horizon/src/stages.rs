@@ -9,9 +9,6 @@ use rhvm_wavelet::{Boundary, EdgeDetector, EdgeMap, EdgeParams, Swt1d, SwtCoeffs
 
 use crate::detector::EdgeMode;
 
-/// Rows of margin the edge stage reads above and below its band.
-pub(crate) const EDGE_MARGIN: usize = 12;
-
 /// A band `[a, b)` of at least `len` rows inside `0..h`, grown to `len` if
 /// shorter and moved (not cut) at the image's edges, so that successive
 /// bands of a track have one length and reuse their buffers.
@@ -29,6 +26,8 @@ pub(crate) struct StageBuffers {
     pub(crate) h: usize,
     /// The frame reduced to the working grid (u8).
     pub(crate) reduced: GrayImage,
+    /// Two rows of bytes for the reduction.
+    pub(crate) reduce_scratch: Vec<u8>,
     dark: DarkChannel,
     dark_full: GrayImage,
     dark_band: GrayImage,
@@ -95,20 +94,50 @@ impl StageBuffers {
         Ok(())
     }
 
+    fn detector<'d>(
+        clear: &'d mut Option<EdgeDetector>,
+        foggy: &'d mut Option<EdgeDetector>,
+        mode: EdgeMode,
+    ) -> Result<&'d mut EdgeDetector, WaveletError> {
+        let slot = match mode {
+            EdgeMode::Clear => clear,
+            EdgeMode::Foggy => foggy,
+        };
+        if slot.is_none() {
+            // (the parameters own their filter bank: build them only here,
+            // never per frame)
+            let params = match mode {
+                EdgeMode::Clear => EdgeParams::clear(),
+                EdgeMode::Foggy => EdgeParams::foggy(),
+            };
+            *slot = Some(EdgeDetector::new(params)?);
+        }
+        slot.as_mut().ok_or(WaveletError::Inconsistent("edge detector missing"))
+    }
+
+    /// The rows of `pre` that the edge stage reads for the band `[y0, y1)`
+    /// (the band plus the wavelet filters' margins), grown to a fixed
+    /// length (band length + margins) so that a track reuses its buffers.
+    pub(crate) fn edge_input_rows(
+        &mut self,
+        mode: EdgeMode,
+        y0: usize,
+        y1: usize,
+    ) -> Result<(usize, usize), WaveletError> {
+        let det = Self::detector(&mut self.clear, &mut self.foggy, mode)?;
+        let h = self.h;
+        // the length a band of this height needs away from the image's ends
+        let p0 = (h - (y1 - y0)) / 2;
+        let probe = det.input_rows(p0..p0 + (y1 - y0), h);
+        let len = probe.end - probe.start;
+        let r = det.input_rows(y0..y1, h);
+        Ok(fixed_band(r.start, r.end, len, h))
+    }
+
     /// Undecimated wavelet edges (rhvm-wavelet, thesis §5.1.2) in rows
     /// `[y0, y1)` of `pre`. Returns the number of edge pixels.
     pub(crate) fn edges_rows(&mut self, mode: EdgeMode, y0: usize, y1: usize) -> Result<usize, WaveletError> {
-        let det = match mode {
-            EdgeMode::Clear => &mut self.clear,
-            EdgeMode::Foggy => &mut self.foggy,
-        };
-        if det.is_none() {
-            *det = Some(EdgeDetector::new(match mode {
-                EdgeMode::Clear => EdgeParams::clear(),
-                EdgeMode::Foggy => EdgeParams::foggy(),
-            })?);
-        }
-        let Some(det) = det.as_mut() else { return Ok(0) };
+        let det = Self::detector(&mut self.clear, &mut self.foggy, mode)?;
         self.band_active = !(y0 == 0 && y1 == self.h);
         let map = if self.band_active { &mut self.map_band } else { &mut self.map_full };
         det.detect_rows_into(&self.pre, y0..y1, map)?;

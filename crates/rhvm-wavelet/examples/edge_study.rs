@@ -16,7 +16,7 @@
 use image::{GrayImage, Luma, RgbImage};
 use rhvm_core::GrayF32Image;
 use rhvm_wavelet::study::{EdgeScores, SplitMix64, StepEdge, f32_from_gray, gray_from_f32, score_edges};
-use rhvm_wavelet::{EdgeDetector, EdgeMode, EdgeParams, ThresholdParams, ThresholdRule};
+use rhvm_wavelet::{EdgeDetector, EdgeMode, EdgeParams, HistogramDomain, ThresholdParams, ThresholdRule};
 use std::error::Error;
 use std::path::Path;
 
@@ -74,6 +74,7 @@ fn main() -> Result<(), Box<dyn Error>> {
     );
     println!("|---|---|---|---|---|---|");
     let mut rng = SplitMix64(20_261_212);
+    let mut second = Vec::new();
     for &snr in &snrs {
         let edges: Vec<(StepEdge, GrayF32Image)> = (0..per_snr)
             .map(|_| {
@@ -139,6 +140,35 @@ fn main() -> Result<(), Box<dyn Error>> {
             bc.1,
             bc.2
         );
+        // Why Foggy (the product of levels 1 and 2) does or does not beat
+        // Clear: the product against the single scales it combines, with
+        // oracle thresholds, and both automatic detectors with the
+        // histogram taken in the squared (multiplication) domain.
+        let (o1, _, _) = oracle(EdgeMode::Scale(1), &our_highs)?;
+        let (o23, _, _) = oracle(EdgeMode::Product(2), &our_highs_p)?;
+        let sq = |mode: EdgeMode| EdgeParams {
+            mode,
+            thresholds: ThresholdParams { domain: HistogramDomain::Squared, ..ThresholdParams::default() },
+            ..EdgeParams::default()
+        };
+        let (mut fs, mut cs) = (Acc::default(), Acc::default());
+        let mut dfs = EdgeDetector::new(sq(EdgeMode::Foggy))?;
+        let mut dcs = EdgeDetector::new(sq(EdgeMode::Clear))?;
+        for (e, img) in &edges {
+            fs.add(score_edges(&dfs.detect(img)?.edges, e, offset, 1.0, 8));
+            cs.add(score_edges(&dcs.detect(img)?.edges, e, offset, 1.0, 8));
+        }
+        second.push(format!(
+            "| {snr} | {:.3} | {:.3} | {:.3} | {:.3} | {} | {} | {} | {} |",
+            o1.f(),
+            of.f(),
+            oc.f(),
+            o23.f(),
+            af.cell(),
+            fs.cell(),
+            ac.cell(),
+            cs.cell()
+        ));
         if snr == 2.0 || snr == 4.0 {
             let (e, img) = &edges[0];
             let _ = e;
@@ -147,6 +177,14 @@ fn main() -> Result<(), Box<dyn Error>> {
             let k = imageproc::edges::canny(&u8s[0], bc.1, bc.2);
             strip(&[&u8s[0], &c, &f, &k]).save(out_dir.join(format!("step_snr{snr}.png")))?;
         }
+    }
+    println!();
+    println!(
+        "| SNR | Scale(1) oracle F | Foggy = Product(1) oracle F | Clear = Scale(2) oracle F | Product(2) oracle F | Foggy auto, M histogram | Foggy auto, M² histogram | Clear auto, M histogram | Clear auto, M² histogram |"
+    );
+    println!("|---|---|---|---|---|---|---|---|---|");
+    for r in &second {
+        println!("{r}");
     }
     foggy_frame(&out_dir)?;
     Ok(())

@@ -119,7 +119,8 @@ impl EdgeMap {
     /// Number of edge pixels.
     #[must_use]
     pub fn count(&self) -> usize {
-        self.edges.as_raw().iter().filter(|&&v| v != 0).count()
+        // byte counters over chunks of 255 (no overflow), so the loop vectorises
+        self.edges.as_raw().chunks(255).map(|c| usize::from(c.iter().fold(0u8, |a, &v| a + u8::from(v != 0)))).sum()
     }
 
     /// Edge pixels per row of the band (the row histogram of thesis §5.1.3),
@@ -137,25 +138,56 @@ impl EdgeMap {
 /// Quantisation of the interpolation weight along the gradient: 63 steps.
 const QSTEPS: f32 = 63.0;
 
-/// Direction code: bits 7..6 the sector, bits 5..0 the weight `t = min/max`
-/// of `|gx|`, `|gy|` in 1/63 steps (rounded to nearest, ties to even). Sectors: 0 `|gx| ≥ |gy|, gx·gy ≥ 0`;
-/// 1 `|gx| ≥ |gy|, gx·gy < 0`; 2 `|gy| > |gx|, gx·gy ≥ 0`; 3 otherwise.
+/// Direction code, an f32 so that the modulus and suppression loops stay in
+/// float lanes (no byte packing): `±(1 + 2·vert + wt)`, with `vert = 1`
+/// when `|gy| > |gx|`, the weight `wt = min/max(|gx|, |gy|)` quantised to
+/// 1/63 steps (rounded to nearest, ties to even), and the sign negative when
+/// `gx·gy < 0`. Sectors: 0 `|gx| ≥ |gy|, gx·gy ≥ 0`; 1 `|gx| ≥ |gy|, gx·gy < 0`;
+/// 2 `|gy| > |gx|, gx·gy ≥ 0`; 3 otherwise. The magnitude is never below 1,
+/// so the sign is always readable.
 #[inline]
-fn direction_code(ax: f32, ay: f32, neg: bool) -> u8 {
+fn direction_code(ax: f32, ay: f32, neg: bool) -> f32 {
     // branch-free so that the modulus loop vectorises
     let big = ax.max(ay);
     let small = ax.min(ay);
     let t = small / big.max(f32::MIN_POSITIVE);
-    // round(63·t) without a saturating float→int conversion: adding 2^23
-    // leaves the rounded integer in the low mantissa bits (t ∈ [0, 1]).
-    let q = ((t * QSTEPS + 8_388_608.0).to_bits() & 0xff) as u8;
-    let s = (u8::from(ay > ax) << 1) | u8::from(neg);
-    (s << 6) | (q & 63)
+    // round(63·t)/63 without a float→int conversion: adding 2^23 leaves the
+    // rounded integer in the mantissa (t ∈ [0, 1]).
+    let q = ((t * QSTEPS + 8_388_608.0) - 8_388_608.0) * (1.0 / QSTEPS);
+    let vert = if ay > ax { 2.0 } else { 0.0 };
+    let mag = 1.0 + vert + q;
+    f32::from_bits(mag.to_bits() | (u32::from(neg) << 31))
+}
+
+/// Level-`j` modulus and direction code of one row (the Clear map).
+#[inline]
+fn modulus_row(gx: &[f32], gy: &[f32], mrow: &mut [f32], crow: &mut [f32]) {
+    let w = mrow.len();
+    let (gx, gy, crow) = (&gx[..w], &gy[..w], &mut crow[..w]);
+    for x in 0..w {
+        let (a, b) = (gx[x], gy[x]);
+        mrow[x] = (a * a + b * b).sqrt();
+        crow[x] = direction_code(a.abs(), b.abs(), (a < 0.0) != (b < 0.0));
+    }
+}
+
+/// Scale-product modulus and direction code of one row (eqs. 5.17–5.19).
+#[inline]
+fn product_row(h1: &[f32], v1: &[f32], h2: &[f32], v2: &[f32], mrow: &mut [f32], crow: &mut [f32]) {
+    let w = mrow.len();
+    let (h1, v1, h2, v2, crow) = (&h1[..w], &v1[..w], &h2[..w], &v2[..w], &mut crow[..w]);
+    for x in 0..w {
+        let ph = (h1[x] * h2[x]).max(0.0);
+        let pv = (v1[x] * v2[x]).max(0.0);
+        mrow[x] = (ph + pv).sqrt();
+        let neg = (h1[x] < 0.0) != (v1[x] < 0.0);
+        crow[x] = direction_code(ph.sqrt(), pv.sqrt(), neg);
+    }
 }
 
 /// Non-maximum suppression on padded buffers (1 px of zeros all round,
 /// stride `sw`), over buffer rows `rows`. Writes `nms` (zero where
-/// suppressed), appends survivors' buffer indices to `survivors` from
+/// suppressed), appends the survivors' magnitudes to `values` from
 /// `*n_surv` on (the vector must be long enough: one slot per pixel), and
 /// returns the largest surviving magnitude.
 ///
@@ -164,11 +196,10 @@ fn direction_code(ax: f32, ay: f32, neg: bool) -> u8 {
 #[allow(clippy::too_many_arguments)]
 fn nms_padded(
     m: &[f32],
-    code: &[u8],
+    code: &[f32],
     sw: usize,
     rows: Range<usize>,
     nms: &mut [f32],
-    survivors: &mut [u32],
     values: &mut [f32],
     n_surv: &mut usize,
 ) -> f32 {
@@ -186,9 +217,10 @@ fn nms_padded(
         for i in 0..w {
             let k = cr[i];
             // 0/1 weights instead of branches, so that the loop vectorises
-            let vert = f32::from(k >> 7);
-            let neg = f32::from((k >> 6) & 1);
-            let wt = f32::from(k & 63) * (1.0 / QSTEPS);
+            let neg = if k < 0.0 { 1.0 } else { 0.0 };
+            let a = k.abs();
+            let vert = if a >= 2.5 { 1.0 } else { 0.0 };
+            let wt = a - 1.0 - 2.0 * vert;
             // sector 0: E, SE | W, NW;  1: E, NE | W, SW;
             // sector 2: S, SE | N, NW;  3: S, SW | N, NE.
             let a1 = ea[i] + vert * (so[i] - ea[i]);
@@ -202,42 +234,45 @@ fn nms_padded(
             let x = v[i];
             out[i] = if (x > n1) & (x >= n2) { x } else { 0.0 };
         }
-        // append the survivors: a bit mask per 8 pixels, then one step per
-        // set bit (about a third of noise pixels are maxima)
-        let base = (c + 1) as u32;
-        let mut i0 = 0usize;
-        for chunk in out.chunks(8) {
-            let mut mask = 0u32;
-            for (j, &o) in chunk.iter().enumerate() {
-                mask |= u32::from(o > 0.0) << j;
+        // the largest survivor: eight running maxima (vectorised; `>` keeps
+        // the comparison NaN-free, and every value is ≥ 0)
+        let mut mx = [0.0f32; 8];
+        let mut chunks = out.chunks_exact(8);
+        for ch in &mut chunks {
+            for (m, &v) in mx.iter_mut().zip(ch) {
+                *m = if v > *m { v } else { *m };
             }
-            while mask != 0 {
-                let j = mask.trailing_zeros() as usize;
-                survivors[n] = base + (i0 + j) as u32;
-                values[n] = chunk[j];
-                n += 1;
-                mask &= mask - 1;
-            }
-            i0 += 8;
         }
-    }
-    // the largest survivor, over the survivors only (a few per cent of pixels)
-    for &v in &values[*n_surv..n] {
-        max = max.max(v);
+        for &o in chunks.remainder() {
+            mx[0] = if o > mx[0] { o } else { mx[0] };
+        }
+        for m in mx {
+            max = if m > max { m } else { max };
+        }
+        // append the survivors' magnitudes (for the threshold histogram),
+        // branch-free: every pixel is written, the count advances past the
+        // maxima only
+        let vv = &mut values[n..n + w];
+        let mut k = 0usize;
+        for &o in out.iter() {
+            vv[k] = o;
+            k += usize::from(o > 0.0);
+        }
+        n += k;
     }
     *n_surv = n;
     max
 }
 
-/// 8-connected hysteresis on padded buffers: every survivor `≥ high` seeds
-/// a flood through 8-neighbours with `nms ≥ low` (and `> 0`). Marks `mask`.
-/// `values[i]` is the magnitude of `survivors[i]`.
+/// 8-connected hysteresis on padded buffers: every pixel of buffer rows
+/// `rows` with `nms ≥ high` seeds a flood through 8-neighbours with
+/// `nms ≥ low` (and `> 0`). Marks `mask`. Seeds are found by a scan of
+/// eight pixels at a time (most chunks hold none).
 #[allow(clippy::too_many_arguments)]
 fn hysteresis_padded(
     nms: &[f32],
     sw: usize,
-    survivors: &[u32],
-    values: &[f32],
+    rows: Range<usize>,
     low: f32,
     high: f32,
     mask: &mut [u8],
@@ -245,21 +280,31 @@ fn hysteresis_padded(
 ) {
     let s = sw as isize;
     let offs = [-s - 1, -s, -s + 1, -1, 1, s - 1, s, s + 1];
-    for (&seed, &v) in survivors.iter().zip(values) {
-        let si = seed as usize;
-        if v < high || mask[si] != 0 {
-            continue;
-        }
-        mask[si] = 255;
-        stack.push(seed);
-        while let Some(p) = stack.pop() {
-            let pi = p as isize;
-            for &o in &offs {
-                let q = (pi + o) as usize;
-                let v = nms[q];
-                if mask[q] == 0 && v > 0.0 && v >= low {
-                    mask[q] = 255;
-                    stack.push(q as u32);
+    let w = sw - 2;
+    for r in rows {
+        let row0 = r * sw + 1;
+        let row = &nms[row0..row0 + w];
+        for (ci, ch) in row.chunks(8).enumerate() {
+            if !ch.iter().fold(false, |any, &v| any | (v >= high)) {
+                continue;
+            }
+            for (j, &v) in ch.iter().enumerate() {
+                let si = row0 + ci * 8 + j;
+                if v < high || mask[si] != 0 {
+                    continue;
+                }
+                mask[si] = 255;
+                stack.push(si as u32);
+                while let Some(p) = stack.pop() {
+                    let pi = p as isize;
+                    for &o in &offs {
+                        let q = (pi + o) as usize;
+                        let v = nms[q];
+                        if mask[q] == 0 && v > 0.0 && v >= low {
+                            mask[q] = 255;
+                            stack.push(q as u32);
+                        }
+                    }
                 }
             }
         }
@@ -294,13 +339,14 @@ pub struct EdgeDetector {
     params: EdgeParams,
     engine: Option<Engine>,
     modulus: Vec<f32>,
-    code: Vec<u8>,
+    code: Vec<f32>,
     nms: Vec<f32>,
     mask: Vec<u8>,
-    survivors: Vec<u32>,
     values: Vec<f32>,
     stack: Vec<u32>,
     hist: Vec<u32>,
+    /// Rows above and below an output band that the transform reads.
+    reach: (usize, usize),
     /// Buffer row 0 is image row `brow0 − 1`; `bh` band rows.
     brow0: usize,
     bh: usize,
@@ -315,14 +361,21 @@ impl EdgeDetector {
     /// As [`EdgeParams::validate`].
     pub fn new(params: EdgeParams) -> Result<Self> {
         params.validate()?;
+        let (level, product) = params.mode.canonical();
+        let mut need = vec![false; params.mode.levels()];
+        need[level - 1] = true;
+        if product {
+            need[level] = true;
+        }
+        let reach = crate::transform2d::detail_reach(&params.bank, &need)?;
         Ok(Self {
+            reach,
             params,
             engine: None,
             modulus: Vec::new(),
             code: Vec::new(),
             nms: Vec::new(),
             mask: Vec::new(),
-            survivors: Vec::new(),
             values: Vec::new(),
             stack: Vec::new(),
             hist: Vec::new(),
@@ -343,6 +396,38 @@ impl EdgeDetector {
     #[must_use]
     pub fn pixel_offset(&self) -> f32 {
         if (self.params.bank.lo.start + self.params.bank.lo.end()) % 2 != 0 { 0.5 } else { 0.0 }
+    }
+
+    /// The image rows that [`EdgeDetector::detect_rows_into`] reads for the
+    /// band `rows` of an image `height` rows high: the band, one row each
+    /// side for the suppression, and the filters' margins (mirrored or
+    /// wrapped into the image at its ends, as the boundary rule says). A
+    /// caller that prepares only part of its image (the horizon tracker's
+    /// dark channel in a band) must prepare these rows.
+    #[must_use]
+    pub fn input_rows(&self, rows: Range<usize>, height: usize) -> Range<usize> {
+        let h = height as isize;
+        let t0 = rows.start.saturating_sub(1) as isize;
+        let t1 = (rows.end + 1).min(height) as isize;
+        let lo = t0 - self.reach.0 as isize;
+        let hi = t1 + self.reach.1 as isize;
+        if lo >= 0 && hi <= h {
+            return lo as usize..hi as usize;
+        }
+        match self.params.boundary {
+            Boundary::Periodic => 0..height,
+            Boundary::Zero => lo.max(0) as usize..hi.min(h) as usize,
+            Boundary::Symmetric => {
+                let (mut a, mut b) = (lo.max(0), hi.min(h));
+                if lo < 0 {
+                    b = b.max((-lo).min(h));
+                }
+                if hi > h {
+                    a = a.min(h - (hi - h).min(h));
+                }
+                a as usize..b as usize
+            }
+        }
     }
 
     /// Detects the edges of a whole image.
@@ -414,11 +499,9 @@ impl EdgeDetector {
                 b.resize(nb, 0.0);
             }
             self.code.clear();
-            self.code.resize(nb, 0);
+            self.code.resize(nb, 0.0);
             self.mask.clear();
             self.mask.resize(nb, 0);
-            self.survivors.clear();
-            self.survivors.resize(nb, 0);
             self.values.clear();
             self.values.resize(nb, 0.0);
         }
@@ -434,7 +517,14 @@ impl EdgeDetector {
             return Err(WaveletError::Inconsistent("engine missing"));
         };
         let (modulus, code) = (&mut self.modulus, &mut self.code);
+        let (nms, values) = (&mut self.nms, &mut self.values);
         let brow_img0 = rows.start as isize - 1;
+        // Non-maximum suppression runs inside the strip loop, one row behind
+        // the modulus (a row needs the row below it), while the strip's rows
+        // are still in cache.
+        let mut n_surv = 0usize;
+        let mut max = 0.0f32;
+        let mut done = 1usize; // next band buffer row to suppress
         engine.run(img.as_raw(), (t0, t1), |c: &Chunk<'_>| {
             for r in 0..c.rows {
                 let br = (c.row0 as isize + r as isize - brow_img0) as usize;
@@ -444,35 +534,21 @@ impl EdgeDetector {
                 if product {
                     let (h1, v1) = (&c.wh[level - 1][src.clone()], &c.wv[level - 1][src.clone()]);
                     let (h2, v2) = (&c.wh[level][src.clone()], &c.wv[level][src]);
-                    for x in 0..w {
-                        let ph = (h1[x] * h2[x]).max(0.0);
-                        let pv = (v1[x] * v2[x]).max(0.0);
-                        mrow[x] = (ph + pv).sqrt();
-                        let neg = (h1[x] < 0.0) != (v1[x] < 0.0);
-                        crow[x] = direction_code(ph.sqrt(), pv.sqrt(), neg);
-                    }
+                    product_row(h1, v1, h2, v2, mrow, crow);
                 } else {
                     let (gx, gy) = (&c.wh[level - 1][src.clone()], &c.wv[level - 1][src]);
-                    for x in 0..w {
-                        let (a, b) = (gx[x], gy[x]);
-                        mrow[x] = (a * a + b * b).sqrt();
-                        crow[x] = direction_code(a.abs(), b.abs(), (a < 0.0) != (b < 0.0));
-                    }
+                    modulus_row(gx, gy, mrow, crow);
                 }
             }
+            let last = c.row0 + c.rows; // exclusive image row
+            let ready = if last >= t1 { bh + 1 } else { ((last as isize - brow_img0) as usize - 1).min(bh + 1) };
+            if ready > done {
+                let m = nms_padded(modulus, code, sw, done..ready, nms, values, &mut n_surv);
+                max = max.max(m);
+                done = ready;
+            }
         })?;
-        let mut n_surv = 0usize;
-        let max = nms_padded(
-            &self.modulus,
-            &self.code,
-            sw,
-            1..bh + 1,
-            &mut self.nms,
-            &mut self.survivors,
-            &mut self.values,
-            &mut n_surv,
-        );
-        let (surv, vals) = (&self.survivors[..n_surv], &self.values[..n_surv]);
+        let vals = &self.values[..n_surv];
         let mut th = match self.params.thresholds.source {
             HistogramSource::Suppressed => {
                 thresholds_from_values(vals.iter().copied(), max, n_surv, &self.params.thresholds, &mut self.hist)
@@ -492,7 +568,7 @@ impl EdgeDetector {
         };
         th.maxima = n_surv;
         if th.high > 0.0 {
-            hysteresis_padded(&self.nms, sw, surv, vals, th.low, th.high, &mut self.mask, &mut self.stack);
+            hysteresis_padded(&self.nms, sw, 1..bh + 1, th.low, th.high, &mut self.mask, &mut self.stack);
         }
         if out.edges.width() as usize != w || out.edges.height() as usize != bh {
             out.edges = GrayImage::new(w as u32, bh as u32);
@@ -631,12 +707,11 @@ pub fn non_maximum_suppression(modulus: &GrayF32Image, gx: &GrayF32Image, gy: &G
     let sw = w + 2;
     let m = pad(modulus);
     let (px, py) = (pad(gx), pad(gy));
-    let code: Vec<u8> =
+    let code: Vec<f32> =
         px.iter().zip(&py).map(|(&a, &b)| direction_code(a.abs(), b.abs(), (a < 0.0) != (b < 0.0))).collect();
     let mut nms = vec![0.0; m.len()];
-    let mut surv = vec![0u32; m.len()];
     let mut vals = vec![0.0f32; m.len()];
-    nms_padded(&m, &code, sw, 1..h + 1, &mut nms, &mut surv, &mut vals, &mut 0);
+    nms_padded(&m, &code, sw, 1..h + 1, &mut nms, &mut vals, &mut 0);
     Ok(GrayF32Image::from_fn(w as u32, h as u32, |x, y| image_luma(nms[(y as usize + 1) * sw + 1 + x as usize])))
 }
 
@@ -662,11 +737,9 @@ pub fn hysteresis(magnitude: &GrayF32Image, low: f32, high: f32) -> Result<GrayI
     }
     let sw = w + 2;
     let m = pad(magnitude);
-    let seeds: Vec<u32> = (0..m.len()).filter(|&i| m[i] > 0.0).map(|i| i as u32).collect();
-    let vals: Vec<f32> = seeds.iter().map(|&i| m[i as usize]).collect();
     let mut mask = vec![0u8; m.len()];
     let mut stack = Vec::new();
-    hysteresis_padded(&m, sw, &seeds, &vals, low, high.max(f32::MIN_POSITIVE), &mut mask, &mut stack);
+    hysteresis_padded(&m, sw, 1..h + 1, low, high.max(f32::MIN_POSITIVE), &mut mask, &mut stack);
     Ok(GrayImage::from_fn(w as u32, h as u32, |x, y| {
         rhvm_core::image::Luma([mask[(y as usize + 1) * sw + 1 + x as usize]])
     }))
@@ -694,7 +767,6 @@ mod tests {
                     d.code.as_ptr() as usize,
                     d.nms.as_ptr() as usize,
                     d.mask.as_ptr() as usize,
-                    d.survivors.as_ptr() as usize,
                     d.values.as_ptr() as usize,
                     d.stack.capacity(),
                     d.hist.as_ptr() as usize,

@@ -50,7 +50,7 @@ pub use detect::{
 pub use error::{Result, WaveletError};
 pub use filters::{Filter, FilterBank, Wavelet};
 pub use threshold::{
-    HistogramSource, Otsu, ThresholdParams, ThresholdRule, Thresholds, combined_threshold, otsu, rosin,
+    HistogramDomain, HistogramSource, Otsu, ThresholdParams, ThresholdRule, Thresholds, combined_threshold, otsu, rosin,
 };
 pub use transform1d::{DwtCoeffs, Swt1d, SwtCoeffs, dwt, idwt, iswt, max_level, swt};
 pub use transform2d::{DetailPair, Udwt2, udwt2, udwt2_rows};

@@ -134,6 +134,24 @@ pub struct ThresholdParams {
     pub bins: usize,
     /// Which magnitudes the histogram counts.
     pub source: HistogramSource,
+    /// In which domain the histogram is taken: the magnitudes themselves,
+    /// or their squares (the multiplication domain of the scale product,
+    /// `P_H + P_V = M²`). Thresholds are always returned as magnitudes.
+    pub domain: HistogramDomain,
+}
+
+/// The domain of the threshold histogram.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Default)]
+pub enum HistogramDomain {
+    /// Bins over the magnitudes `M` (the modulus of one scale, default).
+    #[default]
+    Magnitude,
+    /// Bins over `M²`: for the scale product this is `P = P_H + P_V`, the
+    /// multiplication domain in which edges are amplified and noise
+    /// suppressed (thesis §5.1.2, Zhang & Bao). Otsu and Rosin then see
+    /// the product's own, well separated distribution; the square root
+    /// compresses it back towards the noise. The `Foggy` preset's default.
+    Squared,
 }
 
 /// The magnitudes whose histogram sets the automatic thresholds.
@@ -157,6 +175,7 @@ impl Default for ThresholdParams {
             low_ratio: 0.25,
             bins: 256,
             source: HistogramSource::Suppressed,
+            domain: HistogramDomain::Magnitude,
         }
     }
 }
@@ -225,6 +244,17 @@ pub struct Thresholds {
     pub maxima: usize,
 }
 
+/// `min(⌊x⌋, bins − 1)` for `0 ≤ x ≤ 2^22` without a saturating float→int
+/// conversion: adding 2^23 rounds `x` to an integer held in the mantissa,
+/// and one is taken off where that rounded up.
+#[inline]
+fn bin_of(x: f32, bins: usize) -> usize {
+    const MAGIC: f32 = 8_388_608.0;
+    let y = x + MAGIC;
+    let k = (y.to_bits() - MAGIC.to_bits()) - u32::from(y - MAGIC > x);
+    (k as usize).min(bins - 1)
+}
+
 /// Histogram of `values` (all > 0) over `(0, max]` in `bins` bins, and the
 /// thresholds of `params` in magnitude units (upper edge of the chosen bin).
 pub(crate) fn thresholds_from_values(
@@ -241,18 +271,29 @@ pub(crate) fn thresholds_from_values(
         return Thresholds { high, low: high * params.low_ratio, maxima: 0, ..Thresholds::default() };
     }
     let b = params.bins;
-    let scale = b as f32 / max;
-    for v in values {
-        let k = ((v * scale) as usize).min(b - 1);
-        hist[k] += 1;
+    let squared = params.domain == HistogramDomain::Squared;
+    // the histogram's upper end, in the chosen domain
+    let top = if squared { max * max } else { max };
+    let scale = b as f32 / top;
+    if squared {
+        for v in values {
+            hist[bin_of(v * v * scale, b)] += 1;
+        }
+    } else {
+        for v in values {
+            hist[bin_of(v * scale, b)] += 1;
+        }
     }
-    let width = max / b as f32;
+    let width = top / b as f32;
     let o = otsu(hist).unwrap_or(Otsu { bin: 0, separability: 0.0 });
     let r = rosin(hist).unwrap_or(0);
-    let t_otsu = (o.bin + 1) as f32 * width;
-    let t_rosin = (r + 1) as f32 * width;
+    // back to magnitudes (the rule of eq. 5.20 is applied in the domain of
+    // the histogram)
+    let mag = |t: f32| if squared { t.sqrt() } else { t };
+    let (d_otsu, d_rosin) = ((o.bin + 1) as f32 * width, (r + 1) as f32 * width);
+    let (t_otsu, t_rosin) = (mag(d_otsu), mag(d_rosin));
     let high = match params.rule {
-        ThresholdRule::Auto => combined_threshold(t_otsu, t_rosin, o.separability, params.t_s, params.t_r),
+        ThresholdRule::Auto => mag(combined_threshold(d_otsu, d_rosin, o.separability, params.t_s, params.t_r)),
         ThresholdRule::Otsu => t_otsu,
         ThresholdRule::Rosin => t_rosin,
         ThresholdRule::Fixed(t) => t,

@@ -55,18 +55,37 @@ pub(crate) fn conv_into(inp: &[f32], in_start: isize, f: &LevelFilter, out: &mut
     weighted_sum(out, &f.taps, src);
 }
 
-/// `out[i] = Σ_k taps[k] · src(k)[i]`, summed left to right. Two- and
-/// four-tap filters (every shipped bank) run as one fused pass with the
-/// accumulator in registers; others tap by tap.
+/// `out[i] = Σ_k taps[k] · src(k)[i]`. Two- and four-tap filters (every
+/// shipped bank) run as one fused pass with the accumulator in registers,
+/// summed left to right, or with the taps paired when the filter is
+/// (anti)symmetric (fewer multiplies; same value up to rounding); others
+/// tap by tap.
 #[inline]
 pub(crate) fn weighted_sum<'a>(out: &mut [f32], taps: &[f32], src: impl Fn(usize) -> &'a [f32]) {
     let n = out.len();
     match taps.len() {
+        // antisymmetric pair (every edge high-pass, Haar's g): one multiply
+        2 if taps[0] == -taps[1] => {
+            let (a, b) = (&src(0)[..n], &src(1)[..n]);
+            let ta = taps[0];
+            for i in 0..n {
+                out[i] = ta * (a[i] - b[i]);
+            }
+        }
         2 => {
             let (a, b) = (&src(0)[..n], &src(1)[..n]);
             let (ta, tb) = (taps[0], taps[1]);
             for i in 0..n {
                 out[i] = ta * a[i] + tb * b[i];
+            }
+        }
+        // symmetric four taps (the Mallat–Zhong low-pass at every level):
+        // two multiplies instead of four
+        4 if taps[0] == taps[3] && taps[1] == taps[2] => {
+            let (a, b, c, d) = (&src(0)[..n], &src(1)[..n], &src(2)[..n], &src(3)[..n]);
+            let (ta, tb) = (taps[0], taps[1]);
+            for i in 0..n {
+                out[i] = ta * (a[i] + d[i]) + tb * (b[i] + c[i]);
             }
         }
         4 => {

@@ -146,6 +146,54 @@ pub(crate) fn check_image(bank: &FilterBank, w: usize, h: usize, levels: usize) 
     Ok(())
 }
 
+/// The rows `yr[j]` of every approximation `A_j` (j = 0..=L, `A_0` the
+/// extended image) that output rows `out` depend on, computed backwards
+/// from the last level.
+fn plan_rows(
+    lo: &[LevelFilter],
+    hi: &[LevelFilter],
+    need_detail: &[bool],
+    need_approx: bool,
+    out: Range2,
+    yr: &mut [Range2],
+) {
+    let levels = lo.len();
+    yr[levels] = if need_approx { out } else { (0, 0) };
+    for j in (1..=levels).rev() {
+        let d = need_detail[j - 1];
+        let rh_rows = hull(need(yr[j], &lo[j - 1]), if d { need(out, &hi[j - 1]) } else { (0, 0) });
+        let rg_rows = if d { need(out, &lo[j - 1]) } else { (0, 0) };
+        yr[j - 1] = hull(rh_rows, rg_rows);
+    }
+}
+
+/// The analysis filters of levels `1..=levels`, edge-normalised (h to unit
+/// sum, g to a unit step-response peak).
+fn edge_filters(bank: &FilterBank, levels: usize) -> Result<(Vec<LevelFilter>, Vec<LevelFilter>)> {
+    let peak = bank.hi.step_peak();
+    if !(bank.lo.sum().abs() > 1e-12 && peak > 1e-12) {
+        return Err(WaveletError::InvalidBank {
+            name: bank.name.clone(),
+            reason: "edge transform needs a low-pass with nonzero sum and a high-pass with a step response",
+        });
+    }
+    let sl = (1.0 / bank.lo.sum()) as f32;
+    let sg = (1.0 / peak) as f32;
+    let lo = (1..=levels).map(|j| bank.lo.dilated(j, bank.lo.centring_shift(j)).scaled(sl)).collect();
+    let hi = (1..=levels).map(|j| bank.hi.dilated(j, bank.hi.centring_shift(j)).scaled(sg)).collect();
+    Ok((lo, hi))
+}
+
+/// How many rows above and below a band of output rows the detail
+/// transform of the levels flagged in `need_detail` reads from the
+/// (extended) image: `(above, below)`.
+pub(crate) fn detail_reach(bank: &FilterBank, need_detail: &[bool]) -> Result<(usize, usize)> {
+    let (lo, hi) = edge_filters(bank, need_detail.len())?;
+    let mut yr = vec![(0isize, 0isize); need_detail.len() + 1];
+    plan_rows(&lo, &hi, need_detail, false, (0, 1), &mut yr);
+    Ok(((-yr[0].0).max(0) as usize, (yr[0].1 - 1).max(0) as usize))
+}
+
 impl Engine {
     /// `need_detail[j−1]`: whether W_H(j), W_V(j) are wanted.
     pub fn new(
@@ -158,19 +206,7 @@ impl Engine {
     ) -> Result<Self> {
         let levels = need_detail.len();
         check_image(bank, w, h, levels)?;
-        let sl = (1.0 / bank.lo.sum()) as f32;
-        let peak = bank.hi.step_peak();
-        if !(bank.lo.sum().abs() > 1e-12 && peak > 1e-12) {
-            return Err(WaveletError::InvalidBank {
-                name: bank.name.clone(),
-                reason: "edge transform needs a low-pass with nonzero sum and a high-pass with a step response",
-            });
-        }
-        let sg = (1.0 / peak) as f32;
-        let lo: Vec<LevelFilter> =
-            (1..=levels).map(|j| bank.lo.dilated(j, bank.lo.centring_shift(j)).scaled(sl)).collect();
-        let hi: Vec<LevelFilter> =
-            (1..=levels).map(|j| bank.hi.dilated(j, bank.hi.centring_shift(j)).scaled(sg)).collect();
+        let (lo, hi) = edge_filters(bank, levels)?;
         let wi = w as isize;
         let full = (0isize, wi);
         let mut xa = vec![(0isize, 0isize); levels + 1];
@@ -240,15 +276,7 @@ impl Engine {
         while c0 < rows.1 {
             let c1 = (c0 + STRIP).min(rows.1);
             let out = (c0 as isize, c1 as isize);
-            // vertical ranges, backwards
-            self.yr[levels] = if self.need_approx { out } else { (0, 0) };
-            for j in (1..=levels).rev() {
-                let d = self.need_detail[j - 1];
-                let rh_rows =
-                    hull(need(self.yr[j], &self.lo[j - 1]), if d { need(out, &self.hi[j - 1]) } else { (0, 0) });
-                let rg_rows = if d { need(out, &self.lo[j - 1]) } else { (0, 0) };
-                self.yr[j - 1] = hull(rh_rows, rg_rows);
-            }
+            plan_rows(&self.lo, &self.hi, &self.need_detail, self.need_approx, out, &mut self.yr);
             // level 0: the extended image rows
             let (x0, y0) = (self.xa[0], self.yr[0]);
             let sw0 = len(x0);

@@ -243,3 +243,40 @@ fn nms_matches_independent_reference() {
     }
     assert!(undecided < 20, "{undecided}");
 }
+
+/// `input_rows` names every row a band reads: poisoning all other rows with
+/// NaN changes nothing (a NaN read would be an error), for both modes and
+/// bands in the middle and at both ends.
+#[test]
+fn band_reads_only_its_input_rows() {
+    let img = noisy(70, 90, 5);
+    let h = img.height() as usize;
+    for params in [EdgeParams::clear(), EdgeParams::foggy()] {
+        let mut det = EdgeDetector::new(params).unwrap();
+        for band in [30..50, 0..12, 80..90, 0..90] {
+            let need = det.input_rows(band.clone(), h);
+            assert!(need.start <= band.start.saturating_sub(1) && need.end >= (band.end + 1).min(h));
+            let clean = det.detect_rows_into_owned(&img, band.clone());
+            let mut poisoned = img.clone();
+            for (y, row) in poisoned.as_mut().chunks_exact_mut(70).enumerate() {
+                if !need.contains(&y) {
+                    row.fill(f32::NAN);
+                }
+            }
+            let dirty = det.detect_rows_into_owned(&poisoned, band.clone());
+            assert_eq!(clean, dirty, "{band:?}");
+        }
+    }
+}
+
+trait Owned {
+    fn detect_rows_into_owned(&mut self, img: &GrayF32Image, rows: std::ops::Range<usize>) -> EdgeMap;
+}
+
+impl Owned for EdgeDetector {
+    fn detect_rows_into_owned(&mut self, img: &GrayF32Image, rows: std::ops::Range<usize>) -> EdgeMap {
+        let mut m = EdgeMap::default();
+        self.detect_rows_into(img, rows, &mut m).unwrap();
+        m
+    }
+}

@@ -1,0 +1,54 @@
+//! Frame-by-frame diagnosis of the tracker on one simulator preset: every
+//! frame whose corrected line is wrong by the SMD/Buoy protocol is printed
+//! with the tracker's status, the detector's status and the errors.
+//!
+//! ```text
+//! cargo run --release -p rhvm-horizon --example track_probe -- rough 300 [seed]
+//! ```
+
+use std::error::Error;
+
+use rhvm_horizon::eval::{EvalAccumulator, horizon_error, is_correct};
+use rhvm_horizon::{DetectorConfig, EdgeMode, HorizonTracker, TrackerConfig};
+use rhvm_sim::{Preset, Simulator};
+
+fn main() -> Result<(), Box<dyn Error>> {
+    let a: Vec<String> = std::env::args().collect();
+    let preset: Preset = a.get(1).map_or("rough", String::as_str).parse()?;
+    let frames: usize = a.get(2).map_or(Ok(300), |s| s.parse())?;
+    let seed: u64 = a.get(3).map_or(Ok(1), |s| s.parse())?;
+    let mode = if matches!(preset, Preset::Foggy | Preset::VeryFoggyFixed) { EdgeMode::Foggy } else { EdgeMode::Clear };
+    let mut sim = Simulator::preset(preset, seed)?;
+    let det = DetectorConfig { edge_mode: mode, ..DetectorConfig::default() };
+    let mut tr = HorizonTracker::new(TrackerConfig { detector: det, ..TrackerConfig::default() })?;
+    let mut acc = EvalAccumulator::default();
+    for i in 0..frames {
+        let (img, truth) = sim.frame(i)?;
+        let out = tr.process(&img, truth.t)?;
+        let h = img.height();
+        acc.add(out.corrected.as_ref(), truth.horizon.as_ref(), h, out.timings.total * 1e3);
+        let Some(t) = truth.horizon else {
+            println!("{i:4} no horizon: {:?}", out.status);
+            continue;
+        };
+        let ok = out.corrected.is_some_and(|c| is_correct(&horizon_error(&c, &t), h));
+        if !ok {
+            let ec = out.corrected.map(|c| horizon_error(&c, &t));
+            let em = out.measured.map(|c| horizon_error(&c, &t));
+            println!(
+                "{i:4} WRONG status {:?} det {:?} roi {} dev {:?}\n     corrected {:?}\n     measured {:?}\n     truth yl {:.1} yr {:.1}",
+                out.status,
+                out.detection,
+                out.in_roi,
+                out.deviation.map(|d| d.round()),
+                ec.map(|e| (e.position.round(), e.angle.to_degrees())),
+                em.map(|e| (e.position.round(), e.angle.to_degrees())),
+                t.y_left,
+                t.y_right
+            );
+        }
+    }
+    let s = acc.summary();
+    println!("{preset}: {s:?}");
+    Ok(())
+}
