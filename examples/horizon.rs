@@ -1,15 +1,18 @@
-//! Horizon detection and tracking on a directory of images or a simulated
-//! clip, with an optional ground-truth summary.
+//! Horizon detection and tracking on footage (an image directory, a Y4M or
+//! an MP4/H.264 video, all read through rhvm-sensors' `FrameSource`) or a
+//! simulated clip, with an optional ground-truth summary.
 //!
 //! ```text
 //! cargo run --release --example horizon -- INPUT [--independent] [--method wavelet|hough]
 //!     [--radius 7] [--csv OUT.csv] [--gt FILE] [--fps 25]
 //! ```
 //!
-//! `INPUT` is a directory of images (sorted by file name) or
-//! `sim:<preset>[:frames]` (default 300 frames). The CSV has the header
+//! `INPUT` is a directory of images (PNG/JPEG/TIFF, 8 or 16 bit, natural
+//! file-name order), a `.y4m` or `.mp4` file, or `sim:<preset>[:frames]`
+//! (default 300 frames). The CSV has the header
 //! `frame,time_s,y_left,y_right,confidence,status,ms`; failed frames keep
-//! their row with empty y values. `--gt` takes a CSV
+//! their row with empty y values, and unreadable frames get the status
+//! `Unreadable` (they are reported and skipped, the run goes on). `--gt` takes a CSV
 //! `image,width,height,y_left,y_right` or a simulator `gt.jsonl`; a
 //! simulated input carries its own truth.
 
@@ -20,12 +23,14 @@ use std::path::{Path, PathBuf};
 use std::time::Instant;
 
 use clap::{Parser, ValueEnum};
-use rhvm::core::image::{self, DynamicImage};
 use rhvm::core::{GrayImage, Horizon, RgbImage};
 use rhvm::horizon::eval::EvalAccumulator;
 use rhvm::horizon::{
     DetectionStatus, DetectorConfig, FrameRef, HorizonDetector, HorizonTracker, HoughConfig, HoughDetector, Preprocess,
     TrackStatus, TrackerConfig,
+};
+use rhvm::sensors::{
+    CameraId, FrameData, FrameSource, FrameTiming, ImageDirOptions, ImageDirSource, Mp4Source, Y4mReader,
 };
 use rhvm::sim::{Preset, Simulator};
 
@@ -38,7 +43,7 @@ enum Method {
 #[derive(Debug, Parser)]
 #[command(about = "Detect and track the sea horizon (thesis chapter 5)")]
 struct Args {
-    /// A directory of images, or sim:<preset>[:frames].
+    /// A directory of images, a .y4m or .mp4 video, or sim:<preset>[:frames].
     input: String,
     /// Treat every image as an unrelated still (no tracking).
     #[arg(long)]
@@ -55,7 +60,7 @@ struct Args {
     /// Ground truth: CSV image,width,height,y_left,y_right or a simulator gt.jsonl.
     #[arg(long)]
     gt: Option<PathBuf>,
-    /// Frame rate for directory input (time_s = index / fps).
+    /// Frame rate for directory input (time_s = index / fps; videos carry their own times).
     #[arg(long, default_value_t = 25.0)]
     fps: f64,
 }
@@ -88,11 +93,54 @@ struct Item {
 
 type BoxError = Box<dyn std::error::Error>;
 
-fn load(path: &Path) -> Result<Img, BoxError> {
-    Ok(match image::ImageReader::open(path)?.with_guessed_format()?.decode()? {
-        DynamicImage::ImageLuma8(g) => Img::Gray(g),
-        other => Img::Rgb(other.to_rgb8()),
-    })
+/// A frame the source could not deliver (reported, then skipped).
+#[derive(Debug)]
+struct Unreadable {
+    name: String,
+    index: usize,
+    t: f64,
+    error: String,
+}
+
+impl std::fmt::Display for Unreadable {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        write!(f, "frame {} ({}): {}", self.index, self.name, self.error)
+    }
+}
+
+impl std::error::Error for Unreadable {}
+
+/// The detector's input from a sensors frame (16-bit grey keeps its high byte).
+fn img_from_frame_data(d: FrameData) -> Img {
+    match d {
+        FrameData::Rgb8(c) => Img::Rgb(c),
+        FrameData::Gray8(g) => Img::Gray(g),
+        g @ FrameData::Gray16(_) => Img::Gray(g.to_gray8()),
+    }
+}
+
+/// Opens footage through the sensors traits; with the frame names used to
+/// match a ground-truth CSV (file names for a directory, indices otherwise).
+fn open_footage(path: &Path, fps: f64) -> Result<(Box<dyn FrameSource>, Vec<String>), BoxError> {
+    if !path.exists() {
+        return Err(format!("input {} does not exist", path.display()).into());
+    }
+    if path.is_dir() {
+        let opts = ImageDirOptions { timing: FrameTiming::Fps { fps, t0: 0.0 }, ..ImageDirOptions::default() };
+        let src = ImageDirSource::open(path, opts)?;
+        let names = src
+            .files()
+            .iter()
+            .map(|p| p.file_name().map(|n| n.to_string_lossy().into_owned()).unwrap_or_default())
+            .collect();
+        return Ok((Box::new(src), names));
+    }
+    let ext = path.extension().and_then(|e| e.to_str()).map(str::to_ascii_lowercase);
+    match ext.as_deref() {
+        Some("y4m") => Ok((Box::new(Y4mReader::open(path, CameraId(0))?), Vec::new())),
+        Some("mp4") => Ok((Box::new(Mp4Source::open(path, CameraId(0))?), Vec::new())),
+        _ => Err(format!("{}: not a directory, a .y4m or .mp4 video, or sim:<preset>", path.display()).into()),
+    }
 }
 
 /// Ground truth keyed by file name (CSV) or by frame index (gt.jsonl).
@@ -176,22 +224,27 @@ fn main() -> Result<(), BoxError> {
                 Ok(Item { name: i.to_string(), index: i, t: t.t, img: Img::Rgb(img), truth: Some(t.horizon) })
             }))
         } else {
-            let mut files: Vec<PathBuf> = fs::read_dir(&args.input)?
-                .filter_map(|e| e.ok().map(|e| e.path()))
-                .filter(|p| {
-                    p.extension().and_then(|e| e.to_str()).is_some_and(|e| {
-                        matches!(e.to_ascii_lowercase().as_str(), "png" | "jpg" | "jpeg" | "tif" | "tiff")
-                    })
-                })
-                .collect();
-            files.sort();
-            if files.is_empty() {
-                return Err(format!("no images in {}", args.input).into());
-            }
+            let (mut src, names) = open_footage(Path::new(&args.input), args.fps)?;
             let fps = args.fps;
-            Box::new(files.into_iter().enumerate().map(move |(i, p)| {
-                let name = p.file_name().map(|n| n.to_string_lossy().into_owned()).unwrap_or_default();
-                Ok(Item { name, index: i, t: i as f64 / fps, img: load(&p)?, truth: None })
+            let mut index = 0usize;
+            let mut errors_in_a_row = 0usize;
+            Box::new(std::iter::from_fn(move || {
+                let i = index;
+                index += 1;
+                let name = names.get(i).cloned().unwrap_or_else(|| i.to_string());
+                match src.next_frame() {
+                    Ok(None) => None,
+                    Ok(Some(f)) => {
+                        errors_in_a_row = 0;
+                        Some(Ok(Item { name, index: i, t: f.t, img: img_from_frame_data(f.data), truth: None }))
+                    }
+                    // A bad frame is reported and skipped; a stream that keeps failing ends the run.
+                    Err(e) if errors_in_a_row < 100 && (i < names.len() || names.is_empty()) => {
+                        errors_in_a_row += 1;
+                        Some(Err(Unreadable { name, index: i, t: i as f64 / fps, error: e.to_string() }.into()))
+                    }
+                    Err(e) => Some(Err(format!("frame {i}: {e} (giving up)").into())),
+                }
             }))
         };
 
@@ -204,8 +257,26 @@ fn main() -> Result<(), BoxError> {
     }
     let mut eval = EvalAccumulator::default();
     let mut any_truth = false;
+    let mut unreadable = 0usize;
     for item in &mut frames {
-        let item = item?;
+        let item = match item {
+            Ok(item) => item,
+            Err(e) => match e.downcast::<Unreadable>() {
+                Ok(u) => {
+                    eprintln!("horizon: frame {} ({}): {}", u.index, u.name, u.error);
+                    unreadable += 1;
+                    if let Some(w) = csv.as_mut() {
+                        writeln!(w, "{},{:.6},,,0.0000,Unreadable,0.000", u.name, u.t)?;
+                    }
+                    // A stream that stops after an error (a truncated video) ends here.
+                    if !Path::new(&args.input).is_dir() {
+                        break;
+                    }
+                    continue;
+                }
+                Err(e) => return Err(e),
+            },
+        };
         let frame = item.img.as_frame();
         let start = Instant::now();
         let (hz, conf, status) = match (args.method, args.independent) {
@@ -239,6 +310,9 @@ fn main() -> Result<(), BoxError> {
     }
     if let Some(w) = csv.as_mut() {
         w.flush()?;
+    }
+    if unreadable > 0 {
+        eprintln!("horizon: {unreadable} unreadable frame(s) skipped");
     }
     if any_truth {
         let s = eval.summary();

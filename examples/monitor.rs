@@ -5,9 +5,9 @@
 //!
 //! ```text
 //! cargo run --release --example monitor                 # built-in simulated clip → rhvm-out/
-//! cargo run --release --example monitor -- DIR|FILE.y4m|sim:<preset> --camera-height 27 \
+//! cargo run --release --example monitor -- DIR|FILE.y4m|FILE.mp4|sim:<preset> --camera-height 27 \
 //!     (--fov-deg 20 | --intrinsics K.json) [--zone-radius 500] [--source-distance 625] \
-//!     [--source-bearing 0] [--stabilise] [--out DIR]
+//!     [--source-bearing 0] [--stabilise] [--video-kbps 5000 | --no-video] [--out DIR]
 //! ```
 //!
 //! With no input it runs a clip like the seismic-vessel trial of thesis
@@ -15,8 +15,9 @@
 //! view, the air-gun source 625 m astern (straight ahead of the camera, which
 //! looks astern), a 500 m zone around it and a marker buoy at 400 m.
 //!
-//! Writes `DIR/frames/NNNNNN.png`, `DIR/track.jsonl` (one object per input
-//! frame, errors included) and `DIR/summary.json`.
+//! Writes `DIR/frames/NNNNNN.png`, `DIR/overlay.mp4` (H.264, through
+//! rhvm-sensors' `Mp4Writer`; `--no-video` skips it), `DIR/track.jsonl` (one
+//! object per input frame, errors included) and `DIR/summary.json`.
 
 use clap::{Parser, ValueEnum};
 use indicatif::{ProgressBar, ProgressStyle};
@@ -25,9 +26,12 @@ use rhvm::core::{CameraIntrinsics, FovKind, RgbImage};
 use rhvm::horizon::{HorizonTracker, TrackStatus, TrackerConfig};
 use rhvm::rades::{
     Camera, Mark, MitigationZone, Overlay, OverlayStyle, PerspectiveCamera, Polyline, Ring, Scene, SeaGeometry,
-    TrigCamera, format_range, range_rings_into, stabilising_affine, warp_affine_into, zone_polyline_into,
+    ShearWarper, TrigCamera, format_range, range_rings_into, stabilising_affine, warp_affine_into, zone_polyline_into,
 };
-use rhvm::sensors::{FrameSource, ImageDirOptions, ImageDirSource, SeekableSource, Y4mReader};
+use rhvm::sensors::{
+    CameraId, Frame, FrameData, FrameSink, FrameSource, H264Options, ImageDirOptions, ImageDirSource, Mp4Source,
+    Mp4Writer, SeekableSource, Y4mReader,
+};
 use rhvm::sim::motion::{Channel, MotionConfig, Sinusoid};
 use rhvm::sim::{FrameTruth, Preset, SceneConfig, Simulator, Target, TargetKind};
 use serde_json::{Value, json};
@@ -36,6 +40,15 @@ use std::io::{BufWriter, Write};
 use std::path::{Path, PathBuf};
 use std::process::ExitCode;
 use std::time::Instant;
+
+/// How the stabilised frame is resampled.
+#[derive(Debug, Clone, Copy, ValueEnum)]
+enum Warp {
+    /// Three shears with per-row weights (Paeth): the fast default.
+    Shear,
+    /// Fixed-point bilinear, one inverse map per pixel.
+    Bilinear,
+}
 
 #[derive(Debug, Clone, Copy, ValueEnum)]
 enum Kind {
@@ -48,7 +61,7 @@ enum Kind {
 #[derive(Debug, Parser)]
 #[command(name = "monitor", version, about)]
 struct Args {
-    /// An image directory, a .y4m video, or sim:<preset>; none: the built-in clip.
+    /// An image directory, a .y4m or .mp4 (H.264) video, or sim:<preset>; none: the built-in clip.
     input: Option<String>,
     /// Camera height above the sea, metres (default 27 for the built-in clip).
     #[arg(long, allow_negative_numbers = true)]
@@ -74,6 +87,9 @@ struct Args {
     /// Stabilise every frame on the horizon (eqs. 4.18–4.20).
     #[arg(long)]
     stabilise: bool,
+    /// Resampling of the stabilised frame.
+    #[arg(long, value_enum, default_value = "shear")]
+    warp: Warp,
     /// Row the horizon is fixed on when stabilising (default: a quarter of the height).
     #[arg(long)]
     stabilise_row: Option<f64>,
@@ -86,6 +102,12 @@ struct Args {
     /// Process at most this many frames (default: all; 120 for the built-in clip).
     #[arg(long)]
     frames: Option<usize>,
+    /// Bit rate of `overlay.mp4`, kbit/s (the thesis streams 5000 kbps at 12 fps, §5.3.3).
+    #[arg(long, default_value_t = 5000)]
+    video_kbps: u32,
+    /// Do not write `overlay.mp4`.
+    #[arg(long)]
+    no_video: bool,
     /// Output directory.
     #[arg(long, default_value = "rhvm-out")]
     out: PathBuf,
@@ -95,6 +117,14 @@ struct Args {
 enum Input {
     Sim { sim: Box<Simulator>, n: usize, next: usize, fps: f64 },
     Stream { src: Box<dyn FrameSource>, count: Option<u64>, next: u64 },
+}
+
+/// Nominal frame rate of an input (for the output video).
+fn input_fps(input: &Input) -> f64 {
+    match input {
+        Input::Sim { fps, .. } => *fps,
+        Input::Stream { src, .. } => src.info().fps.filter(|f| f.is_finite() && *f > 0.0).unwrap_or(12.0),
+    }
 }
 
 /// One frame read, or an error for that frame.
@@ -232,7 +262,12 @@ fn open_input(a: &Args) -> Result<(Input, String), String> {
         let count = Some(limit.map_or(src.frame_count(), |l| l.min(src.frame_count())));
         return Ok((Input::Stream { src: Box::new(src), count, next: 0 }, format!("Y4M video {inp}")));
     }
-    Err(format!("{inp}: not a directory, a .y4m video or sim:<preset>"))
+    if path.extension().is_some_and(|e| e.eq_ignore_ascii_case("mp4")) {
+        let src = Mp4Source::open(path, CameraId(0)).map_err(|e| e.to_string())?;
+        let count = Some(limit.map_or(src.frame_count(), |l| l.min(src.frame_count())));
+        return Ok((Input::Stream { src: Box::new(src), count, next: 0 }, format!("MP4 video {inp}")));
+    }
+    Err(format!("{inp}: not a directory, a .y4m or .mp4 video or sim:<preset>"))
 }
 
 /// The ranging camera for frames of `(w, h)`, from the options or the simulator's truth.
@@ -321,8 +356,21 @@ fn run(a: &Args) -> Result<(), String> {
         ProgressStyle::with_template("{spinner} [{elapsed_precise}] {bar:40} {pos}/{len} frames {msg}")
             .map_err(|e| e.to_string())?,
     );
+    let mut video = if a.no_video {
+        None
+    } else {
+        let opts = H264Options {
+            bitrate: a.video_kbps.saturating_mul(1000),
+            fps: input_fps(&input),
+            ..H264Options::default()
+        };
+        Some(Mp4Writer::create(a.out.join("overlay.mp4"), opts).map_err(|e| format!("overlay.mp4: {e}"))?)
+    };
+    let mut video_error: Option<String> = None;
+    let mut video_frame = Frame::new(0.0, CameraId(0), 0, FrameData::Rgb8(RgbImage::new(0, 0)));
     let mut rgb = RgbImage::new(0, 0);
     let mut out = RgbImage::new(0, 0);
+    let mut warper = ShearWarper::new();
     let mut camera: Option<Camera> = None;
     let mut zone_pl = Polyline::new();
     let mut rings: Vec<Ring> = Vec::new();
@@ -411,9 +459,17 @@ fn run(a: &Args) -> Result<(), String> {
             (Some(hz), true) => Some(stabilising_affine(hz, a.stabilise_row.unwrap_or(0.25 * f64::from(h)))),
             _ => None,
         };
-        match &affine {
-            Some(af) => warp_affine_into(&rgb, af, [128, 128, 128], &mut out).map_err(|e| e.to_string())?,
-            None => out.copy_from_slice(&rgb),
+        match (&affine, a.warp) {
+            // Beyond 45° of roll the shear warp declines: use the bilinear one.
+            (Some(af), Warp::Shear) => {
+                if warper.warp_into(&rgb, af, [128, 128, 128], &mut out).is_err() {
+                    warp_affine_into(&rgb, af, [128, 128, 128], &mut out).map_err(|e| e.to_string())?;
+                }
+            }
+            (Some(af), Warp::Bilinear) => {
+                warp_affine_into(&rgb, af, [128, 128, 128], &mut out).map_err(|e| e.to_string())?;
+            }
+            (None, _) => out.copy_from_slice(&rgb),
         }
         let warp_ms = ms(t3);
         let t4 = Instant::now();
@@ -450,6 +506,27 @@ fn run(a: &Args) -> Result<(), String> {
         let overlay_ms = ms(t4);
         let t5 = Instant::now();
         save_png(&out, &frames_dir.join(format!("{index:06}.png")))?;
+        if let Some(v) = video.as_mut() {
+            // H.264 needs even sizes: odd footage gets no video (reported once).
+            if w % 2 == 0 && h % 2 == 0 {
+                video_frame.t = t;
+                video_frame.index = index as u64;
+                video_frame.data = FrameData::Rgb8(std::mem::take(&mut out));
+                let r = v.write_frame(&video_frame);
+                if let FrameData::Rgb8(img) =
+                    std::mem::replace(&mut video_frame.data, FrameData::Gray8(Default::default()))
+                {
+                    out = img;
+                }
+                if let Err(e) = r {
+                    video_error = Some(format!("overlay.mp4: {e}"));
+                    video = None;
+                }
+            } else {
+                video_error = Some(format!("overlay.mp4 not written: H.264 needs an even frame size, got {w}x{h}"));
+                video = None;
+            }
+        }
         let write_ms = ms(t5);
         if pose.is_some() {
             n_horizon += 1;
@@ -485,6 +562,19 @@ fn run(a: &Args) -> Result<(), String> {
     }
     pb.finish_and_clear();
     track.flush().map_err(|e| e.to_string())?;
+    let video_path = match video.as_mut() {
+        Some(v) if v.frames() > 0 => match v.finish() {
+            Ok(()) => Some(a.out.join("overlay.mp4")),
+            Err(e) => {
+                video_error = Some(format!("overlay.mp4: {e}"));
+                None
+            }
+        },
+        _ => None,
+    };
+    if let Some(e) = &video_error {
+        eprintln!("monitor: {e}");
+    }
     let med_frame = median(&mut frame_ms.clone());
     let med_rades = median(&mut rades_ms);
     let med_err = median(&mut range_err);
@@ -492,7 +582,8 @@ fn run(a: &Args) -> Result<(), String> {
         "input": what, "frames": n_frames + n_errors, "frames_read": n_frames, "unreadable_frames": n_errors,
         "frames_with_horizon": n_horizon, "median_ms_per_frame": med_frame, "median_rades_ms_per_frame": med_rades,
         "buoy_median_relative_range_error": med_err, "zone": zone, "rings_m": rings_m,
-        "stabilised": a.stabilise, "video": Value::Null,
+        "stabilised": a.stabilise,
+        "video": video_path.as_ref().map(|p| p.display().to_string()), "video_error": video_error,
         "wall_s": t_start.elapsed().as_secs_f64(), "out": a.out.display().to_string(),
     });
     fs::write(a.out.join("summary.json"), serde_json::to_string_pretty(&summary).map_err(|e| e.to_string())?)
@@ -509,7 +600,8 @@ fn run(a: &Args) -> Result<(), String> {
     if let Some(e) = med_err {
         println!("  marker buoy: median range error {:.2}% against the simulator's truth", 100.0 * e);
     }
-    println!("  output: {}/frames/*.png, track.jsonl, summary.json", a.out.display());
+    let vid = if video_path.is_some() { ", overlay.mp4" } else { "" };
+    println!("  output: {}/frames/*.png{vid}, track.jsonl, summary.json", a.out.display());
     Ok(())
 }
 
