@@ -189,6 +189,7 @@ fn missing_and_partial_patterns_are_typed_errors() {
     let e = detect_grid(&partial, &pattern, &GridParams::default()).unwrap_err().with_view(4);
     assert!(matches!(e, CalibError::PatternNotFound { view: Some(4), reason: GridFailure::TooFewBlobs { .. } }), "{e}");
     assert!(e.to_string().starts_with("view 4: "), "{e}");
+    eprintln!("partial pattern: {e}");
     let blank = GrayImage::from_pixel(640, 512, rhvm_core::image::Luma([90]));
     assert!(matches!(
         detect_grid(&blank, &pattern, &GridParams::default()),
