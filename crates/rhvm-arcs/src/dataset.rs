@@ -236,6 +236,10 @@ pub struct SeaState {
     pub beta_per_m: f64,
     /// Number of breaking waves per 100 frames.
     pub waves_per_100: f64,
+    /// Blow temperature excess is drawn in `[6, 10] K` times this (1 for
+    /// the simulator's presets; below 1 for faint blows: far, small, or in
+    /// warm water where the plume is barely warmer than the sea).
+    pub blow_contrast: f32,
 }
 
 impl SeaState {
@@ -248,6 +252,7 @@ impl SeaState {
         sun_glint_k: 0.0,
         beta_per_m: 2.0e-4,
         waves_per_100: 1.0,
+        blow_contrast: 1.0,
     };
     /// Between the two presets (Beaufort 4).
     pub const MODERATE: Self = Self {
@@ -258,6 +263,7 @@ impl SeaState {
         sun_glint_k: 2.0,
         beta_per_m: 1.5e-4,
         waves_per_100: 1.8,
+        blow_contrast: 1.0,
     };
     /// `thermal-windy`'s environment (Beaufort 6).
     pub const WINDY: Self = Self {
@@ -268,6 +274,7 @@ impl SeaState {
         sun_glint_k: 4.0,
         beta_per_m: 1.0e-4,
         waves_per_100: 2.5,
+        blow_contrast: 1.0,
     };
     /// Between moderate and windy, with more glint (Beaufort 5).
     pub const FRESH: Self = Self {
@@ -278,6 +285,24 @@ impl SeaState {
         sun_glint_k: 3.0,
         beta_per_m: 1.2e-4,
         waves_per_100: 2.2,
+        blow_contrast: 1.0,
+    };
+    /// The hard study's calm sea: `CALM` with faint blows (2.4–4 K, as warm
+    /// as the breaking waves).
+    pub const CALM_FAINT: Self = Self { name: "calm-faint", blow_contrast: 0.4, ..Self::CALM };
+    /// The hard study's moderate sea: `MODERATE` with faint blows.
+    pub const MODERATE_FAINT: Self = Self { name: "moderate-faint", blow_contrast: 0.4, ..Self::MODERATE };
+    /// Rougher than `thermal-windy` (Beaufort 7): stronger clutter and glint,
+    /// twice the breaking waves, faint blows.
+    pub const ROUGH_FAINT: Self = Self {
+        name: "rough-faint",
+        wind_mps: 15.0,
+        wave_clutter_k: 2.2,
+        wave_length_m: 12.0,
+        sun_glint_k: 6.0,
+        beta_per_m: 1.0e-4,
+        waves_per_100: 5.0,
+        blow_contrast: 0.4,
     };
 }
 
@@ -381,7 +406,7 @@ pub fn sim_clip_config(spec: &SimClipSpec) -> Result<ThermalConfig> {
                 range_m: rng.range(spec.range_min_m, spec.range_max_m),
                 bearing_rad: rng.range(-half, half),
                 size_m: rng.range(4.0, 9.0),
-                delta_k: rng.range(6.0, 10.0) as f32,
+                delta_k: rng.range(6.0, 10.0) as f32 * s.blow_contrast,
                 altitude_m: 0.0,
                 lateral_mps: 0.0,
             },
@@ -526,6 +551,24 @@ pub struct StudyConfig {
 }
 
 impl StudyConfig {
+    /// The hard study: like [`StudyConfig::standard`] but every blow is
+    /// faint (0.4× contrast: 2.4–4 K, the breaking waves' 1.5–3.5 K);
+    /// training alternates calm-faint and rough-faint seas, the test cycles
+    /// moderate-faint (never seen in training) and rough-faint.
+    #[must_use]
+    pub fn hard(n_train: usize, n_test: usize, frames: usize, width: u32, height: u32) -> Self {
+        let mut c = Self::standard(n_train, n_test, frames, width, height);
+        for (i, s) in c.train.iter_mut().enumerate() {
+            s.sea = [SeaState::CALM_FAINT, SeaState::ROUGH_FAINT][i % 2];
+            s.seed += 2000;
+        }
+        for (i, s) in c.test.iter_mut().enumerate() {
+            s.sea = [SeaState::MODERATE_FAINT, SeaState::ROUGH_FAINT][i % 2];
+            s.seed += 2000;
+        }
+        c
+    }
+
     /// The study of `docs/arcs.md`: 640×480 clips of `frames` frames with
     /// three blows each at 500–2000 m; `n_train` training clips alternating
     /// calm and windy seas (seeds 1000+), `n_test` test clips cycling

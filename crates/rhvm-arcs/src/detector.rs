@@ -64,18 +64,12 @@ pub struct Detection {
 }
 
 /// Parameters of [`BlowDetector`].
-#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
+#[derive(Debug, Clone, Copy, PartialEq, Default, Serialize, Deserialize)]
 pub struct DetectorParams {
     /// Event extraction.
     pub events: EventParams,
     /// Decision threshold; `None` uses the scorer's (the model's operating point).
     pub threshold: Option<f64>,
-}
-
-impl Default for DetectorParams {
-    fn default() -> Self {
-        Self { events: EventParams::default(), threshold: None }
-    }
 }
 
 struct FrameInfo {

@@ -1,0 +1,297 @@
+//! The ARCS study on the simulator (thesis §6.3–6.4, Figs. 6.9 and 6.10):
+//! simulated training and test clips split by clip 40/60, with different
+//! seeds and sea states; events, descriptors, training with and without
+//! Tomek cleaning, held-out ROC, event-level detection and rejection rates
+//! at the operating point chosen on the training data, the Tomek feature
+//! ranking, and (optionally) the pretrained model for `arcs_detect`.
+//!
+//! ```text
+//! cargo run --release --example arcs_sim_study -- [--train 8] [--test 12] [--frames 160]
+//!     [--width 640] [--height 480] [--out-dir docs/img/arcs] [--model-out testdata/arcs/model.json]
+//!     [--export DIR]
+//! ```
+
+use clap::Parser;
+use plotters::prelude::*;
+use rhvm::arcs::dataset::{ClipEvents, EventMetrics, StudyConfig, run_study};
+use rhvm::arcs::{ArcsModel, RocPoint, tomek_ranking, tomek_ranking_cv};
+use std::path::{Path, PathBuf};
+use std::time::Instant;
+
+type BoxError = Box<dyn std::error::Error>;
+
+#[derive(Parser, Debug)]
+#[command(about = "ARCS study on simulated thermal clips (train/test split by clip)")]
+struct Args {
+    /// Training clips (alternating calm and windy seas).
+    #[arg(long, default_value_t = 8)]
+    train: usize,
+    /// Test clips (moderate, fresh, calm, windy seas; other seeds).
+    #[arg(long, default_value_t = 12)]
+    test: usize,
+    /// Frames per clip (three blows each).
+    #[arg(long, default_value_t = 160)]
+    frames: usize,
+    /// Frame width.
+    #[arg(long, default_value_t = 640)]
+    width: u32,
+    /// Frame height.
+    #[arg(long, default_value_t = 480)]
+    height: u32,
+    /// Folder for the plots.
+    #[arg(long, default_value = "docs/img/arcs")]
+    out_dir: PathBuf,
+    /// Write the model trained with cleaning here (compact JSON).
+    #[arg(long)]
+    model_out: Option<PathBuf>,
+    /// The hard study (faint blows, rough seas; plots get a `_hard` suffix).
+    #[arg(long)]
+    hard: bool,
+    /// Skip the Tomek feature ranking.
+    #[arg(long)]
+    no_ranking: bool,
+    /// A TrueType font for the plots.
+    #[arg(long)]
+    font: Option<PathBuf>,
+    /// Instead of the study, write the training clips as a data folder for
+    /// `arcs_train` (`DIR/<clip>/000000.png …`, `DIR/labels.csv`) and exit.
+    #[arg(long)]
+    export: Option<PathBuf>,
+}
+
+fn export(dir: &Path, cfg: &StudyConfig) -> Result<(), BoxError> {
+    std::fs::create_dir_all(dir)?;
+    let mut labels = Vec::new();
+    for spec in &cfg.train {
+        let clip_dir = dir.join(spec.name());
+        std::fs::create_dir_all(&clip_dir)?;
+        let mut err = None;
+        let c = rhvm::arcs::dataset::run_sim_clip(spec, &cfg.events, |img, truth, _| {
+            match img.save(clip_dir.join(format!("{:06}.png", truth.frame))) {
+                Ok(()) => true,
+                Err(e) => {
+                    err = Some(e);
+                    false
+                }
+            }
+        })?;
+        if let Some(e) = err {
+            return Err(e.into());
+        }
+        eprintln!("{}: {} frames, {} labels", c.clip, c.frames, c.labels.len());
+        labels.extend(c.labels);
+    }
+    rhvm::arcs::labels::write_labels_csv(std::fs::File::create(dir.join("labels.csv"))?, &labels)?;
+    Ok(())
+}
+
+fn load_font(path: Option<&PathBuf>) -> Result<(), BoxError> {
+    let candidates: Vec<PathBuf> = match path {
+        Some(p) => vec![p.clone()],
+        None => vec![
+            "/usr/share/fonts/truetype/dejavu/DejaVuSans.ttf".into(),
+            "crates/rhvm-rades/assets/DejaVuSansMono-Bold.ttf".into(),
+        ],
+    };
+    for c in candidates {
+        if let Ok(bytes) = std::fs::read(&c) {
+            let leaked: &'static [u8] = Box::leak(bytes.into_boxed_slice());
+            plotters::style::register_font("sans-serif", FontStyle::Normal, leaked)
+                .map_err(|_| format!("cannot use the font {}", c.display()))?;
+            return Ok(());
+        }
+    }
+    Err("no TrueType font found: pass --font".into())
+}
+
+fn metrics_json(m: &EventMetrics) -> serde_json::Value {
+    serde_json::json!({
+        "blows": m.blows, "blows_tracked": m.blows_tracked, "blows_detected": m.blows_detected,
+        "detection_rate": m.detection_rate(), "detection_rate_of_tracked": m.detection_rate_tracked(),
+        "negatives": m.negatives, "negatives_rejected": m.negatives_rejected, "rejection_rate": m.rejection_rate(),
+        "distractor_events": m.distractors, "distractors_rejected": m.distractors_rejected,
+        "positive_events": m.positive_events, "positive_events_detected": m.positive_events_detected,
+    })
+}
+
+fn plot_roc(path: &Path, curves: &[(&str, &[RocPoint], f64, RGBColor)], title: &str) -> Result<(), BoxError> {
+    let root = BitMapBackend::new(path, (560, 480)).into_drawing_area();
+    root.fill(&WHITE)?;
+    let mut chart = ChartBuilder::on(&root)
+        .caption(title, ("sans-serif", 18))
+        .margin(12)
+        .x_label_area_size(40)
+        .y_label_area_size(50)
+        .build_cartesian_2d(0f64..1f64, 0f64..1.0001f64)?;
+    chart.configure_mesh().x_desc("false positive rate").y_desc("true positive rate").draw()?;
+    for &(name, pts, auc, colour) in curves {
+        chart
+            .draw_series(LineSeries::new(pts.iter().map(|p| (p.fpr, p.tpr)), colour.stroke_width(2)))?
+            .label(format!("{name} (AUC {auc:.3})"))
+            .legend(move |(x, y)| PathElement::new(vec![(x, y), (x + 20, y)], colour.stroke_width(2)));
+    }
+    chart.draw_series(LineSeries::new([(0.0, 0.0), (1.0, 1.0)], BLACK.mix(0.3)))?;
+    chart
+        .configure_series_labels()
+        .position(SeriesLabelPosition::LowerRight)
+        .background_style(WHITE)
+        .border_style(BLACK)
+        .draw()?;
+    root.present()?;
+    Ok(())
+}
+
+fn plot_ranking(path: &Path, plain: &[(String, f64)], cv: &[(String, f64)]) -> Result<(), BoxError> {
+    let n = plain.len();
+    let root = BitMapBackend::new(path, (900, 560)).into_drawing_area();
+    root.fill(&WHITE)?;
+    let (left, right) = root.split_horizontally(450);
+    for (area, ranks, title) in [(left, plain, "Tomek links per feature"), (right, cv, "… 5-fold CV mean")] {
+        let max = ranks.iter().map(|r| r.1).fold(1.0, f64::max) * 1.05;
+        let mut chart = ChartBuilder::on(&area)
+            .caption(title, ("sans-serif", 16))
+            .margin(8)
+            .x_label_area_size(30)
+            .y_label_area_size(150)
+            .build_cartesian_2d(0f64..max, 0..n)?;
+        let names: Vec<String> = ranks.iter().map(|r| r.0.clone()).collect();
+        chart
+            .configure_mesh()
+            .y_labels(n)
+            .y_label_formatter(&|i| names.get(n.saturating_sub(1 + *i)).cloned().unwrap_or_default())
+            .y_label_style(("sans-serif", 11))
+            .x_desc("links")
+            .disable_y_mesh()
+            .draw()?;
+        chart.draw_series(ranks.iter().enumerate().map(|(i, r)| {
+            let y = n - 1 - i;
+            let colour = if r.0 == rhvm::arcs::clean::ALL_FEATURES { RED } else { BLUE };
+            Rectangle::new([(0.0, y), (r.1, y + 1)], colour.mix(0.7).filled())
+        }))?;
+    }
+    root.present()?;
+    Ok(())
+}
+
+/// Rounds every number of the model's JSON to 5 significant digits (the
+/// support vectors are z-scores: the decision values change by < 1e-3).
+fn compact_model_json(model: &ArcsModel) -> Result<String, BoxError> {
+    fn round(v: &mut serde_json::Value) {
+        match v {
+            serde_json::Value::Number(n) => {
+                if let Some(f) = n.as_f64()
+                    && !n.is_i64()
+                    && !n.is_u64()
+                    && f != 0.0
+                {
+                    let mag = f.abs().log10().floor() as i32;
+                    let s = 10f64.powi(4 - mag);
+                    let r = (f * s).round() / s;
+                    if let Some(m) = serde_json::Number::from_f64(r) {
+                        *n = m;
+                    }
+                }
+            }
+            serde_json::Value::Array(a) => a.iter_mut().for_each(round),
+            serde_json::Value::Object(o) => o.values_mut().for_each(round),
+            _ => {}
+        }
+    }
+    let mut v: serde_json::Value = serde_json::from_str(&model.to_json()?)?;
+    if let Some(svm) = v.get_mut("svm")
+        && let Some(sv) = svm.get_mut("support_vectors")
+    {
+        round(sv);
+    }
+    Ok(serde_json::to_string(&v)?)
+}
+
+fn main() -> Result<(), BoxError> {
+    let args = Args::parse();
+    let cfg = if args.hard {
+        StudyConfig::hard(args.train, args.test, args.frames, args.width, args.height)
+    } else {
+        StudyConfig::standard(args.train, args.test, args.frames, args.width, args.height)
+    };
+    let suffix = if args.hard { "_hard" } else { "" };
+    if let Some(dir) = &args.export {
+        return export(dir, &cfg);
+    }
+    let t0 = Instant::now();
+    let report = run_study(&cfg, |split, c: &ClipEvents| {
+        let blows = c.labels.iter().filter(|l| l.kind == rhvm::arcs::labels::LabelKind::Blow).count();
+        eprintln!(
+            "[{:6.1} s] {split} {}: {} events, {blows} blow labels",
+            t0.elapsed().as_secs_f64(),
+            c.clip,
+            c.events.len()
+        );
+    })?;
+    let cmp = &report.comparison;
+    let train = &cmp.with_cleaning;
+    let summary = serde_json::json!({
+        "clips": {"train": cfg.train.iter().map(|s| s.name()).collect::<Vec<_>>(), "test": cfg.test.iter().map(|s| s.name()).collect::<Vec<_>>()},
+        "frames_per_clip": args.frames, "size": [args.width, args.height],
+        "train_events": {"positives": report.train_split.data.n_positive(), "negatives": report.train_split.data.len() - report.train_split.data.n_positive(), "rows_used": report.train_rows.len()},
+        "test_events": {"positives": report.test_split.data.n_positive(), "negatives": report.test_split.data.len() - report.test_split.data.n_positive()},
+        "with_cleaning": {
+            "cv_auc": train.cv_auc, "test_auc": cmp.with_eval.auc, "threshold": train.model.threshold,
+            "c": train.model.c, "gamma": train.model.svm.gamma, "n_support": train.n_support,
+            "tomek_removed": train.tomek_removed, "selected_negatives": train.selected_negatives,
+            "train_seconds": train.times.total,
+            "test": metrics_json(&report.test_metrics), "train_in_sample": metrics_json(&report.train_metrics),
+        },
+        "without_cleaning": {
+            "cv_auc": cmp.without_cleaning.cv_auc, "test_auc": cmp.without_eval.auc, "threshold": cmp.without_cleaning.model.threshold,
+            "n_support": cmp.without_cleaning.n_support, "test": metrics_json(&report.test_metrics_no_clean),
+        },
+        "seconds": t0.elapsed().as_secs_f64(),
+    });
+    println!("{}", serde_json::to_string_pretty(&summary)?);
+    std::fs::create_dir_all(&args.out_dir)?;
+    load_font(args.font.as_ref())?;
+    plot_roc(
+        &args.out_dir.join(format!("roc_cleaning{suffix}.png")),
+        &[
+            ("with Tomek cleaning", &cmp.with_eval.roc, cmp.with_eval.auc, RED),
+            ("without cleaning", &cmp.without_eval.roc, cmp.without_eval.auc, BLUE),
+        ],
+        "Held-out simulated test clips (Fig. 6.9)",
+    )?;
+    if !args.no_ranking {
+        let data = report.train_split.data.subset(&report.train_rows);
+        let plain: Vec<(String, f64)> = tomek_ranking(&data)?.into_iter().map(|r| (r.name, r.links)).collect();
+        let cv: Vec<(String, f64)> = tomek_ranking_cv(&data, 5, 7)?.into_iter().map(|r| (r.name, r.links)).collect();
+        println!("{}", serde_json::json!({"tomek_ranking": plain, "tomek_ranking_cv": cv}));
+        plot_ranking(&args.out_dir.join(format!("tomek_ranking{suffix}.png")), &plain, &cv)?;
+    }
+    if let Some(p) = &args.model_out {
+        let mut model = train.model.clone();
+        model.notes = format!(
+            "Trained by `cargo run --release --example arcs_sim_study -- --train {} --test {} --frames {} --width {} --height {} --model-out ...` on rhvm-sim thermal clips {:?}; test AUC {:.3}, blows detected {}/{}, negatives rejected {:.3}",
+            args.train,
+            args.test,
+            args.frames,
+            args.width,
+            args.height,
+            cfg.train.iter().map(|s| s.name()).collect::<Vec<_>>(),
+            cmp.with_eval.auc,
+            report.test_metrics.blows_detected,
+            report.test_metrics.blows,
+            report.test_metrics.rejection_rate()
+        );
+        let text = compact_model_json(&model)?;
+        let back = ArcsModel::from_json(&text)?;
+        let mut worst = 0f64;
+        for i in 0..report.test_split.data.len().min(2000) {
+            let row = report.test_split.data.row(i);
+            worst = worst.max((back.decision_function(row)? - model.decision_function(row)?).abs());
+        }
+        if let Some(dir) = p.parent() {
+            std::fs::create_dir_all(dir)?;
+        }
+        std::fs::write(p, &text)?;
+        eprintln!("model: {} ({} bytes), max |Δ decision| after rounding {worst:.2e}", p.display(), text.len());
+    }
+    Ok(())
+}
