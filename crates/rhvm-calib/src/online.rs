@@ -436,7 +436,8 @@ pub struct SpatioTemporal {
     pub delay_s: f64,
     /// `q_CB` from Horn on the cross-correlation delay (before refinement).
     pub q_cb_horn: UnitQuaternion<f64>,
-    /// The delay from cross-correlation alone, seconds.
+    /// The delay before the joint refinement (from cross-correlation, or
+    /// as given), seconds.
     pub delay_xcorr_s: f64,
     /// RMS angle between the aligned IMU verticals and the camera's, rad.
     pub residual_rad: f64,
@@ -508,6 +509,38 @@ pub fn spatio_temporal_online(
             got: cam_times.len().min(horizons.len()),
         });
     }
+    let cam_v = horizons
+        .iter()
+        .enumerate()
+        .map(|(i, h)| camera_vertical_from_horizon(k, h, params.dip_rad).map_err(|e| e.with_view(i)))
+        .collect::<Result<Vec<_>, _>>()?;
+    spatio_temporal_from_verticals(cam_times, &cam_v, imu_times, imu_verticals, None, params)
+}
+
+/// The spatio-temporal calibration from timed camera verticals (from the
+/// horizon, or `R_CP·ŷ` of a hanging pattern) and IMU verticals. With
+/// `initial_delay_s = None` the delay is first found by cross-correlating
+/// the tilt magnitudes; otherwise (for example from full pattern-pose and
+/// gyro rotations with [`estimate_delays`]) that delay starts the
+/// refinement. `dip_rad` of `params` is not used here.
+///
+/// # Errors
+/// As [`spatio_temporal_online`].
+pub fn spatio_temporal_from_verticals(
+    cam_times: &[f64],
+    cam_v: &[Vector3<f64>],
+    imu_times: &[f64],
+    imu_verticals: &[Vector3<f64>],
+    initial_delay_s: Option<f64>,
+    params: &OnlineParams,
+) -> Result<SpatioTemporal, CalibError> {
+    if cam_times.len() != cam_v.len() || cam_times.len() < 8 {
+        return Err(CalibError::TooFewSamples {
+            what: "timed camera verticals",
+            needed: 8,
+            got: cam_times.len().min(cam_v.len()),
+        });
+    }
     if imu_times.len() != imu_verticals.len() || imu_times.len() < 8 {
         return Err(CalibError::TooFewSamples {
             what: "timed IMU verticals",
@@ -515,22 +548,19 @@ pub fn spatio_temporal_online(
             got: imu_times.len().min(imu_verticals.len()),
         });
     }
-    let cam_v = horizons
-        .iter()
-        .enumerate()
-        .map(|(i, h)| camera_vertical_from_horizon(k, h, params.dip_rad).map_err(|e| e.with_view(i)))
-        .collect::<Result<Vec<_>, _>>()?;
     let cam = OrientationStream {
         name: "camera".into(),
         times: cam_times.to_vec(),
-        orientations: tilt_orientations(&cam_v)?,
+        orientations: tilt_orientations(cam_v)?,
         seq: None,
     };
     let imu_q = tilt_orientations(imu_verticals)?;
     let imu_mean = crate::horn::mean_direction(imu_verticals)?;
     let imu = OrientationStream { name: "imu".into(), times: imu_times.to_vec(), orientations: imu_q, seq: None };
-    let temporal = estimate_delays(&[cam.clone(), imu.clone()], &params.temporal)?;
-    let delay_xcorr_s = temporal.delay_between(0, 1);
+    let delay_xcorr_s = match initial_delay_s {
+        Some(d) => d,
+        None => estimate_delays(&[cam.clone(), imu.clone()], &params.temporal)?.delay_between(0, 1),
+    };
     let cam_r = repair_stream(&cam, &params.temporal.repair)?;
     let imu_r = repair_stream(&imu, &params.temporal.repair)?;
     let track = VerticalTrack {
@@ -541,7 +571,7 @@ pub fn spatio_temporal_online(
     // Frames whose IMU time stays inside the log for delays ±0.5 s around
     // the estimate.
     let (lo, hi) = (imu_r.times[0] + 0.5, imu_r.times[imu_r.times.len() - 1] - 0.5);
-    let cam_mean = crate::horn::mean_direction(&cam_v)?;
+    let cam_mean = crate::horn::mean_direction(cam_v)?;
     let mut ct = Vec::new();
     let mut cv = Vec::new();
     for (t, q) in cam_r.times.iter().zip(&cam_r.orientations) {

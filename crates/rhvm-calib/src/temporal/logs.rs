@@ -29,6 +29,8 @@ pub struct ImuLog {
     pub gyro: Vec<[f64; 3]>,
     /// Accelerometer, m/s².
     pub accel: Vec<[f64; 3]>,
+    /// Magnetometer (the log's unit), when every line has it.
+    pub mag: Option<Vec<[f64; 3]>>,
     /// The 1-based line of each sample.
     pub lines: Vec<u64>,
 }
@@ -53,7 +55,7 @@ fn check_time(log: &'static str, line: u64, t: f64, last: Option<(f64, u64)>) ->
 /// I/O failure (line 0); [`CalibError::TooFewSamples`] for an empty log.
 pub fn read_imu_csv<R: BufRead>(reader: R) -> Result<ImuLog, CalibError> {
     let mut r = LogReader::new(reader, ImuCsvParser::default());
-    let mut out = ImuLog::default();
+    let mut out = ImuLog { mag: Some(Vec::new()), ..ImuLog::default() };
     let mut last = None;
     loop {
         let rec = match r.next_record() {
@@ -70,6 +72,10 @@ pub fn read_imu_csv<R: BufRead>(reader: R) -> Result<ImuLog, CalibError> {
         out.times.push(rec.t);
         out.gyro.push(s.gyro);
         out.accel.push(s.accel);
+        match (s.mag, out.mag.as_mut()) {
+            (Some(m), Some(v)) => v.push(m),
+            _ => out.mag = None,
+        }
         out.lines.push(rec.line);
     }
     if out.times.is_empty() {
