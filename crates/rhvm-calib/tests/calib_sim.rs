@@ -1,6 +1,10 @@
 //! Calibration against the simulator's exact truth (issue #9, Done when:
 //! Zhang, Stereo, Bad input for grids; red-target FOV).
 
+// Test helpers outside #[test] functions unwrap too (clippy.toml allows it
+// inside #[test] only).
+#![allow(clippy::unwrap_used)]
+
 use rhvm_calib::blob::Polarity;
 use rhvm_calib::grid::{GridParams, Pattern, PatternKind, detect_grid};
 use rhvm_calib::stereo::{RectifyOptions, calibrate_stereo, rectify_stereo};
@@ -9,7 +13,7 @@ use rhvm_calib::zhang::{CalibrationOptions, PlanarView, calibrate_camera};
 use rhvm_calib::{CalibError, GridFailure};
 use rhvm_core::nalgebra::{Rotation3, Vector3};
 use rhvm_core::{CameraIntrinsics, Distortion, GrayImage, RgbImage};
-use rhvm_sim::calib::{CalibrationConfig, CalibrationScene, CircleGrid, Pose, random_poses};
+use rhvm_sim::calib::{CalibrationConfig, CalibrationScene, CircleGrid, Pose};
 
 struct Gauss(u64);
 impl Gauss {
