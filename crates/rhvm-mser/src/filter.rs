@@ -1,7 +1,7 @@
 //! Area opening and closing (thesis §6.1.1) on the component tree.
 
 use crate::error::MserError;
-use crate::tree::{ComponentTree, Pixel, Polarity, Rect};
+use crate::tree::{Build, ComponentTree, Pixel, Polarity, Rect};
 use image::{ImageBuffer, Luma};
 
 /// Area opening and closing, with a reusable tree workspace.
@@ -16,7 +16,8 @@ use image::{ImageBuffer, Luma};
 /// Both build the tree by the linear-time flooding of [`ComponentTree`]
 /// with area only, and reconstruct in one pass: O(N + L). The thesis
 /// (§6.1.1) smooths the thermal frame by an area closing and then an area
-/// opening ([`AreaFilter::close_open_into`]). 4-connectivity. When no
+/// opening ([`AreaFilter::close_open_into`], which writes the closed image
+/// straight into the opening tree's keys). 4-connectivity. When no
 /// component reaches λ (an image of fewer than λ pixels), the result is
 /// flat at the image's minimum (opening) or maximum (closing).
 ///
@@ -85,11 +86,9 @@ impl AreaFilter {
         check_dst(src, dst)?;
         let (w, h) = src.dimensions();
         let roi = Rect::new(0, 0, w, h);
-        self.tree.build_slice(src.as_raw(), w, h, roi, Polarity::Dark, false)?;
-        self.tree.area_filter_into(close_area, dst)?;
-        self.tree.build_slice(dst.as_raw(), w, h, roi, Polarity::Bright, false)?;
-        // the tree holds its own copy of the keys, so dst can be overwritten
-        self.tree.area_filter_into(open_area, dst)
+        self.tree.build_slice(src.as_raw(), w, h, roi, Polarity::Dark, Build::Labels)?;
+        // the closed image goes straight into the keys of the opening's tree
+        self.tree.area_filter_twice_into(close_area, open_area, dst)
     }
 
     /// Area opening, returning a new image.
@@ -129,7 +128,7 @@ impl AreaFilter {
     ) -> Result<(), MserError> {
         check_dst(src, dst)?;
         let (w, h) = src.dimensions();
-        self.tree.build_slice(src.as_raw(), w, h, Rect::new(0, 0, w, h), pol, false)?;
+        self.tree.build_slice(src.as_raw(), w, h, Rect::new(0, 0, w, h), pol, Build::Labels)?;
         self.tree.area_filter_into(min_area, dst)
     }
 }

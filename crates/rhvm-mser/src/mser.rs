@@ -1,7 +1,7 @@
 //! Maximally stable extremal regions on a component tree.
 
 use crate::error::{MserError, check_range};
-use crate::tree::{ComponentTree, NodeId, Pixel, Polarity, Rect, RegionFeatures};
+use crate::tree::{Build, ComponentTree, NodeId, Pixel, Polarity, Rect, RegionFeatures};
 use image::{ImageBuffer, Luma};
 use serde::{Deserialize, Serialize};
 
@@ -181,7 +181,7 @@ impl Mser {
                 img.height(),
                 Rect::new(0, 0, img.width(), img.height()),
                 pol,
-                false,
+                Build::Areas,
             )?;
             // ψ only where the tests below look: nodes of at least min_area
             // pixels and their children

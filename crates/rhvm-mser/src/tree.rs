@@ -248,6 +248,17 @@ pub const MAX_SIDE: u32 = 65535;
 /// Largest number of pixels.
 pub const MAX_PIXELS: u64 = 1 << 28;
 
+/// What a build computes besides the nodes' areas and links.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub(crate) enum Build {
+    /// Moments of every node and the node of every pixel (the public builds).
+    Full,
+    /// The node of every pixel (the area filters' reconstruction).
+    Labels,
+    /// Nothing more (MSER).
+    Areas,
+}
+
 /// Area and links of one node: all the flood and the MSER tests need (16 bytes).
 #[derive(Debug, Clone, Copy)]
 struct Node {
@@ -373,6 +384,8 @@ pub struct ComponentTree {
     key_mask: u32,
     /// Whether the build accumulated the moments of every node (`mom`).
     moments: bool,
+    /// Whether the build labelled every pixel with its node (`node_of`).
+    labels: bool,
     /// Padded size `(pw, ph)` and key width the border of `keys` and `node_of` was written for.
     layout: (usize, usize, bool),
     /// Padded keys, [`BORDER`] on the border, [`VISITED`] set on flooded pixels.
@@ -426,7 +439,7 @@ impl ComponentTree {
         roi: Rect,
         polarity: Polarity,
     ) -> Result<(), MserError> {
-        self.build_slice(img.as_raw(), img.width(), img.height(), roi, polarity, true)
+        self.build_slice(img.as_raw(), img.width(), img.height(), roi, polarity, Build::Full)
     }
 
     /// Builds the tree from a raw row-major buffer of `width × height` pixels.
@@ -441,7 +454,7 @@ impl ComponentTree {
         height: u32,
         polarity: Polarity,
     ) -> Result<(), MserError> {
-        self.build_slice(data, width, height, Rect::new(0, 0, width, height), polarity, true)
+        self.build_slice(data, width, height, Rect::new(0, 0, width, height), polarity, Build::Full)
     }
 
     pub(crate) fn build_slice<P: Pixel>(
@@ -451,7 +464,7 @@ impl ComponentTree {
         height: u32,
         roi: Rect,
         polarity: Polarity,
-        moments: bool,
+        mode: Build,
     ) -> Result<(), MserError> {
         if data.len() as u64 != u64::from(width) * u64::from(height) {
             return Err(MserError::BufferSize { len: data.len(), width, height });
@@ -463,13 +476,16 @@ impl ComponentTree {
             return Err(MserError::RoiOutside { x: roi.x, y: roi.y, w: roi.width, h: roi.height, width, height });
         }
         self.prepare(data, width as usize, roi, polarity);
-        match (self.keys.is_narrow, moments) {
-            (true, true) => self.flood::<u16, true>(),
-            (true, false) => self.flood::<u16, false>(),
-            (false, true) => self.flood::<u32, true>(),
-            (false, false) => self.flood::<u32, false>(),
+        match (self.keys.is_narrow, mode) {
+            (true, Build::Full) => self.flood::<u16, true, true>(),
+            (true, Build::Labels) => self.flood::<u16, false, true>(),
+            (true, Build::Areas) => self.flood::<u16, false, false>(),
+            (false, Build::Full) => self.flood::<u32, true, true>(),
+            (false, Build::Labels) => self.flood::<u32, false, true>(),
+            (false, Build::Areas) => self.flood::<u32, false, false>(),
         }
-        self.moments = moments;
+        self.moments = mode == Build::Full;
+        self.labels = mode != Build::Areas;
         Ok(())
     }
 
@@ -516,6 +532,14 @@ impl ComponentTree {
         } else {
             copy_keys(data, stride, roi, pw, mask, &mut self.keys.wide, hist);
         }
+        self.layout_heap();
+    }
+
+    /// From the histogram in `start[1..]`: the offsets of the boundary
+    /// heap's stacks, and the per-build state cleared.
+    fn layout_heap(&mut self) {
+        let levels = self.pix_max as usize + 1;
+        let n = self.width as usize * self.height as usize;
         // prefix sums: start[l] = number of pixels with key < l, the offset of level l
         let mut s = 0u32;
         for v in &mut self.start {
@@ -525,7 +549,7 @@ impl ComponentTree {
         self.top.clear();
         self.top.extend_from_slice(&self.start[..levels]);
         // the heap is written before it is read: no need to clear it
-        self.heap.resize(w * h, 0);
+        self.heap.resize(n, 0);
         let words = levels.div_ceil(64);
         self.bits.clear();
         self.bits.resize(words, 0);
@@ -533,10 +557,10 @@ impl ComponentTree {
         self.summary.resize(words.div_ceil(64), 0);
         self.nodes.clear();
         // at most one node per pixel: the pushes never reallocate
-        self.nodes.reserve(w * h);
+        self.nodes.reserve(n);
         self.mom.clear();
         self.order.clear();
-        self.order.reserve(w * h);
+        self.order.reserve(n);
         self.psi.clear();
         self.psi_delta = 0;
         self.stack.clear();
@@ -545,7 +569,7 @@ impl ComponentTree {
     /// The flood of Nistér & Stewénius. With `MOMENTS`, the grey sum,
     /// extremum, bounding box and coordinate moments of every node are
     /// accumulated too (into `mom`, parallel to `nodes`).
-    fn flood<K: Key, const MOMENTS: bool>(&mut self) {
+    fn flood<K: Key, const MOMENTS: bool, const LABELS: bool>(&mut self) {
         let pw = self.pw;
         let offs: [usize; 4] = [1, pw, usize::MAX, pw.wrapping_neg()];
         let magic = u64::MAX / pw as u64 + 1;
@@ -625,7 +649,9 @@ impl ComponentTree {
                 break;
             }
             // all edges explored: the pixel joins the open component
-            node_of[cur] = tn;
+            if LABELS {
+                node_of[cur] = tn;
+            }
             tn_area += 1;
             if MOMENTS {
                 let yp = ((u128::from(magic) * cur as u128) >> 64) as usize;
@@ -784,10 +810,12 @@ impl ComponentTree {
 
     /// The node a pixel belongs to at its own grey level (the smallest
     /// component that holds it), `x, y` in source-image coordinates.
+    /// `None` outside the tree's rectangle, and on the trees of
+    /// [`crate::Mser::tree`], which do not label the pixels.
     #[must_use]
     pub fn node_of_pixel(&self, x: u32, y: u32) -> Option<NodeId> {
         let (ox, oy) = self.origin;
-        if x < ox || y < oy || x >= ox + self.width || y >= oy + self.height || self.is_empty() {
+        if !self.labels || x < ox || y < oy || x >= ox + self.width || y >= oy + self.height || self.is_empty() {
             return None;
         }
         let p = (y - oy + 1) as usize * self.pw + (x - ox + 1) as usize;
@@ -1151,6 +1179,64 @@ impl ComponentTree {
         self.reconstruct(|t, n| t.nodes[n].area >= min_area, dst)
     }
 
+    /// Area closing then opening in one go: the area filter of this tree
+    /// (with `first_area`) is written straight into the padded keys of the
+    /// tree of the opposite polarity, which is then built and filtered with
+    /// `second_area` into `dst` — no intermediate image.
+    pub(crate) fn area_filter_twice_into<P: Pixel>(
+        &mut self,
+        first_area: u32,
+        second_area: u32,
+        dst: &mut [P],
+    ) -> Result<(), MserError> {
+        let (w, h) = (self.width as usize, self.height as usize);
+        if dst.len() != w * h {
+            return Err(MserError::BufferSize { len: dst.len(), width: self.width, height: self.height });
+        }
+        let mut out = std::mem::take(&mut self.out_level);
+        self.filtered_levels(&mut out, |t, n| t.nodes[n].area >= first_area);
+        let polarity = match self.polarity {
+            Polarity::Bright => Polarity::Dark,
+            Polarity::Dark => Polarity::Bright,
+        };
+        // key' = grey ^ mask' = key ^ mask ^ mask'
+        let flip = self.key_mask ^ (self.pix_max - self.key_mask);
+        self.polarity = polarity;
+        self.key_mask ^= flip;
+        self.start.clear();
+        self.start.resize(self.pix_max as usize + 2, 0);
+        let pw = self.pw;
+        let Self { keys, node_of, start, .. } = self;
+        let hist = &mut start[1..];
+        if keys.is_narrow {
+            rekey(&mut keys.narrow, node_of, &out, flip, pw, w, h, hist);
+        } else {
+            rekey(&mut keys.wide, node_of, &out, flip, pw, w, h, hist);
+        }
+        self.out_level = out;
+        self.layout_heap();
+        if self.keys.is_narrow {
+            self.flood::<u16, false, true>();
+        } else {
+            self.flood::<u32, false, true>();
+        }
+        self.moments = false;
+        self.labels = true;
+        self.area_filter_into(second_area, dst)
+    }
+
+    /// The output level (key space) of every node after removing the nodes
+    /// that are not `kept`.
+    fn filtered_levels(&self, out: &mut Vec<u32>, kept: impl Fn(&Self, usize) -> bool) {
+        out.clear();
+        out.resize(self.nodes.len(), 0);
+        for &n in self.order.iter().rev() {
+            let ni = n as usize;
+            let p = self.nodes[ni].parent;
+            out[ni] = if p == NONE || kept(self, ni) { self.nodes[ni].level } else { out[p as usize] };
+        }
+    }
+
     /// Writes the filtered image: nodes with `kept(n)` keep their level,
     /// others take the output level of their parent.
     fn reconstruct<P: Pixel>(&mut self, kept: impl Fn(&Self, usize) -> bool, dst: &mut [P]) -> Result<(), MserError> {
@@ -1160,13 +1246,7 @@ impl ComponentTree {
             return Err(MserError::BufferSize { len: dst.len(), width: self.width, height: self.height });
         }
         let mut out = std::mem::take(&mut self.out_level);
-        out.clear();
-        out.resize(self.nodes.len(), 0);
-        for &n in self.order.iter().rev() {
-            let ni = n as usize;
-            let p = self.nodes[ni].parent;
-            out[ni] = if p == NONE || kept(self, ni) { self.nodes[ni].level } else { out[p as usize] };
-        }
+        self.filtered_levels(&mut out, kept);
         let mask = self.key_mask;
         let pw = self.pw;
         for y in 0..h {
@@ -1177,6 +1257,29 @@ impl ComponentTree {
         }
         self.out_level = out;
         Ok(())
+    }
+}
+
+/// Rewrites the inner keys as `out[node] ^ flip` (a filtered image in the
+/// key space of the other polarity) and counts their histogram.
+#[allow(clippy::too_many_arguments)]
+fn rekey<K: Key>(
+    keys: &mut [K],
+    node_of: &[u32],
+    out: &[u32],
+    flip: u32,
+    pw: usize,
+    w: usize,
+    h: usize,
+    hist: &mut [u32],
+) {
+    for y in 1..=h {
+        let row = y * pw + 1;
+        for (k, &n) in keys[row..row + w].iter_mut().zip(&node_of[row..row + w]) {
+            let v = out[n as usize] ^ flip;
+            *k = K::set(v);
+            hist[v as usize] += 1;
+        }
     }
 }
 
