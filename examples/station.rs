@@ -130,7 +130,7 @@ fn run(a: &Args) -> Result<(), String> {
         if a.seconds.is_some_and(|s| t0.elapsed().as_secs_f64() >= s) {
             break;
         }
-        if t0.elapsed().as_secs() % 10 == 0 {
+        if t0.elapsed().as_secs().is_multiple_of(10) {
             let f = stats.total_frames();
             let rate = (f - last.0) as f64 / last.1.elapsed().as_secs_f64();
             last = (f, Instant::now());

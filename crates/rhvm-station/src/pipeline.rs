@@ -182,7 +182,13 @@ impl Pipeline {
     /// [`StationError::Camera`] for a bad size, [`StationError::Pipeline`]
     /// when the simulator or tracker cannot be built.
     pub fn new(id: u16, spec: &CameraSpec, width: u32, height: u32, settings: CameraSettings) -> Result<Self> {
-        if width < 64 || height < 48 || width > 4096 || height > 2304 || width % 2 != 0 || height % 2 != 0 {
+        if width < 64
+            || height < 48
+            || width > 4096
+            || height > 2304
+            || !width.is_multiple_of(2)
+            || !height.is_multiple_of(2)
+        {
             return Err(StationError::Camera {
                 spec: spec.spec.clone(),
                 reason: format!("frame size {width}×{height} must be even, from 64×48 to 4096×2304"),

@@ -2,6 +2,8 @@
 //! test), the client gets ≥ 3 pictures per second of 1280 × 720 video and
 //! the metadata of every frame, even though pictures are dropped.
 
+#![allow(clippy::unwrap_used, clippy::expect_used)] // test helpers outside #[test] functions
+
 mod common;
 
 use std::collections::BTreeSet;

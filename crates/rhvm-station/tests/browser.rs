@@ -7,6 +7,8 @@
 //! installs Chromium and chromedriver and runs it. Set
 //! `RHVM_STATION_SCREENSHOT=path.png` to keep the screenshot.
 
+#![allow(clippy::unwrap_used, clippy::expect_used)] // test helpers outside #[test] functions
+
 mod common;
 
 use std::io::{Read, Write};

@@ -2,6 +2,8 @@
 //! control without the operator token is rejected; evidence paths cannot
 //! escape the evidence folder; the static files are only the embedded ones.
 
+#![allow(clippy::unwrap_used, clippy::expect_used)] // test helpers outside #[test] functions
+
 mod common;
 
 use std::time::Duration;
@@ -67,7 +69,7 @@ fn security() {
                 n_limited += 1;
             }
         }
-        assert!(n_ok <= 12 && n_ok >= 9, "{n_ok} passed the limiter");
+        assert!((9..=12).contains(&n_ok), "{n_ok} passed the limiter");
         assert_eq!(n_ok + n_limited, 30);
         // The page and info with a good token.
         let (c, body) = get(addr, &format!("/?token={op}")).await;

@@ -4,6 +4,8 @@
 //! `RHVM_SOAK_SECS` sets the duration (default 15 s in the test suite; the
 //! issue's full soak is `RHVM_SOAK_SECS=600`).
 
+#![allow(clippy::unwrap_used, clippy::expect_used)] // test helpers outside #[test] functions
+
 mod common;
 
 use std::sync::Arc;
@@ -69,7 +71,7 @@ fn soak_with_five_clients_and_junk() {
                 let mut i = 0u32;
                 while !stop.load(Ordering::SeqCst) {
                     i += 1;
-                    if i % 3 == 0 {
+                    if i.is_multiple_of(3) {
                         let s = TcpStream::connect(addr).await.unwrap();
                         tokio::time::sleep(Duration::from_millis(300)).await;
                         drop(s);

@@ -2,6 +2,8 @@
 //! that trusts its certificate, refuses plain HTTP, and the token rules
 //! still hold; plain HTTP is refused for non-loopback addresses.
 
+#![allow(clippy::unwrap_used, clippy::expect_used)] // test helpers outside #[test] functions
+
 mod common;
 
 use std::net::SocketAddr;
