@@ -229,6 +229,7 @@ fn spatio_temporal(out_dir: &Path, seed: u64) -> Result<serde_json::Value, BoxEr
     let cam_sig = tilt(&cam_v)?;
     let imu_q = rhvm::calib::temporal::tilt_orientations(&imu_v)?;
     let imu_sig = windowed_rotation_magnitude(&imu_q, 10);
+    let ymax = cam_sig.iter().filter(|v| v.is_finite()).fold(0.0f64, |a, b| a.max(b.to_degrees())) * 1.1;
     let path = out_dir.join("online_temporal.png");
     {
         let root = BitMapBackend::new(&path, (900, 520)).into_drawing_area();
@@ -243,7 +244,7 @@ fn spatio_temporal(out_dir: &Path, seed: u64) -> Result<serde_json::Value, BoxEr
                 .margin(8)
                 .x_label_area_size(30)
                 .y_label_area_size(50)
-                .build_cartesian_2d(10.0f64..14.0, 0.0f64..6.5)?;
+                .build_cartesian_2d(10.0f64..14.0, 0.0f64..ymax)?;
             chart
                 .configure_mesh()
                 .x_desc("time, s")
