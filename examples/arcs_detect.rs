@@ -65,19 +65,19 @@ fn json_line(clip: &str, d: &Detection) -> serde_json::Value {
 fn draw(dir: &std::path::Path, frame: &GrayImage, index: usize, dets: &[Detection]) -> Result<(), BoxError> {
     let mut img = RgbImage::from_fn(frame.width(), frame.height(), |x, y| {
         let v = frame.get_pixel(x, y).0[0];
-        image::Rgb([v, v, v])
+        rhvm::core::image::Rgb([v, v, v])
     });
     for d in dets {
         let c = if d.is_blow { [255, 40, 40] } else { [60, 120, 255] };
         let [x, y, w, h] = d.bbox;
         let (x1, y1) = ((x + w).min(img.width()) - 1, (y + h).min(img.height()) - 1);
         for xx in x..=x1 {
-            img.put_pixel(xx, y, image::Rgb(c));
-            img.put_pixel(xx, y1, image::Rgb(c));
+            img.put_pixel(xx, y, rhvm::core::image::Rgb(c));
+            img.put_pixel(xx, y1, rhvm::core::image::Rgb(c));
         }
         for yy in y..=y1 {
-            img.put_pixel(x, yy, image::Rgb(c));
-            img.put_pixel(x1, yy, image::Rgb(c));
+            img.put_pixel(x, yy, rhvm::core::image::Rgb(c));
+            img.put_pixel(x1, yy, rhvm::core::image::Rgb(c));
         }
     }
     img.save(dir.join(format!("{index:06}.png")))?;
@@ -99,16 +99,15 @@ fn main() -> Result<(), BoxError> {
     let mut all = Vec::new();
     let mut ms = Vec::new();
     let clip;
-    let mut emit =
-        |frame: &GrayImage, i: usize, dets: &[Detection], all: &mut Vec<Detection>| -> Result<(), BoxError> {
-            if let Some(dir) = &args.draw
-                && dets.iter().any(|d| d.is_blow)
-            {
-                draw(dir, frame, i, dets)?;
-            }
-            all.extend_from_slice(dets);
-            Ok(())
-        };
+    let emit = |frame: &GrayImage, i: usize, dets: &[Detection], all: &mut Vec<Detection>| -> Result<(), BoxError> {
+        if let Some(dir) = &args.draw
+            && dets.iter().any(|d| d.is_blow)
+        {
+            draw(dir, frame, i, dets)?;
+        }
+        all.extend_from_slice(dets);
+        Ok(())
+    };
     match &args.input {
         Some(path) => {
             clip = clip_name(path);

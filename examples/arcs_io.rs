@@ -1,5 +1,7 @@
 //! Shared by the `arcs_train` and `arcs_detect` examples: clips (image
 //! folders, Y4M or MP4 videos) as rhvm-sensors frame sources.
+// Each example uses part of it.
+#![allow(dead_code)]
 
 use rhvm::sensors::{CameraId, FrameSource, FrameTiming, ImageDirOptions, ImageDirSource, Mp4Source, Y4mReader};
 use std::path::{Path, PathBuf};
