@@ -30,9 +30,10 @@ pub const DENSITY_SKY_GAP: f32 = 8.0;
 /// This is Koschmieder's law of contrast attenuation (the visibility
 /// meters' principle): the intrinsic contrast `C₀` of the sky against the
 /// sea at the horizon is seen as `C = C₀ t` through the air of
-/// transmission `t`, so with `C₀ ≈ 1` the density is the haze share `1 − t`
-/// at the range of the horizon, where fog shows first. Unlike the mean of
-/// the dark channel it does not depend on the colour of the sea.
+/// transmission `t`, so the density `1 − C₀ t` rises with the haze at the
+/// range of the horizon, where fog shows first (`C₀ < 1`: a clear day reads
+/// about 0.35–0.4 on the simulator). Unlike the mean of the dark channel it
+/// does not rise with a brighter sea.
 ///
 /// When no horizon is known, or one of the bands is outside the frame, the
 /// contrast is taken over the whole frame instead: the spread between the
