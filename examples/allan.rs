@@ -119,7 +119,14 @@ fn plot(path: &PathBuf, curves: &[AllanCurve], font: Option<&PathBuf>) -> Result
             .x_label_area_size(36)
             .y_label_area_size(64)
             .build_cartesian_2d((tmin..tmax).log_scale(), (amin * 0.7..amax * 1.4).log_scale())?;
-        chart.configure_mesh().x_desc("τ, s").y_desc("σ(τ)").label_style(("sans-serif", 11)).draw()?;
+        chart
+            .configure_mesh()
+            .x_desc("τ, s")
+            .y_desc("σ(τ)")
+            .y_label_formatter(&|v| format!("{v:.0e}"))
+            .x_label_formatter(&|v| format!("{v}"))
+            .label_style(("sans-serif", 11))
+            .draw()?;
         for (i, c) in set.iter().enumerate() {
             let col = colours[i];
             chart
