@@ -40,7 +40,7 @@ fn main() -> Result<(), Box<dyn Error>> {
                 out.status,
                 out.detection,
                 out.in_roi,
-                out.deviation.map(|d| d.round()),
+                out.deviation.map(f64::round),
                 ec.map(|e| (e.position.round(), e.angle.to_degrees())),
                 em.map(|e| (e.position.round(), e.angle.to_degrees())),
                 t.y_left,

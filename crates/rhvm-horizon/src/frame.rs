@@ -68,6 +68,7 @@ fn luma(p: &[u8]) -> u32 {
 /// disc of radius `r/s` on the reduced grid approximates the full-resolution
 /// disc of radius `r`. `Luma` takes the block mean of the luma. `scratch`
 /// holds two rows of bytes (grown once, then reused).
+#[allow(clippy::too_many_arguments)]
 pub(crate) fn reduce_rows_into(
     frame: FrameRef<'_>,
     s: usize,

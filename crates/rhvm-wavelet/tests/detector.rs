@@ -256,27 +256,21 @@ fn band_reads_only_its_input_rows() {
         for band in [30..50, 0..12, 80..90, 0..90] {
             let need = det.input_rows(band.clone(), h);
             assert!(need.start <= band.start.saturating_sub(1) && need.end >= (band.end + 1).min(h));
-            let clean = det.detect_rows_into_owned(&img, band.clone());
+            let clean = band_map(&mut det, &img, band.clone()).unwrap();
             let mut poisoned = img.clone();
             for (y, row) in poisoned.as_mut().chunks_exact_mut(70).enumerate() {
                 if !need.contains(&y) {
                     row.fill(f32::NAN);
                 }
             }
-            let dirty = det.detect_rows_into_owned(&poisoned, band.clone());
+            let dirty = band_map(&mut det, &poisoned, band.clone()).unwrap();
             assert_eq!(clean, dirty, "{band:?}");
         }
     }
 }
 
-trait Owned {
-    fn detect_rows_into_owned(&mut self, img: &GrayF32Image, rows: std::ops::Range<usize>) -> EdgeMap;
-}
-
-impl Owned for EdgeDetector {
-    fn detect_rows_into_owned(&mut self, img: &GrayF32Image, rows: std::ops::Range<usize>) -> EdgeMap {
-        let mut m = EdgeMap::default();
-        self.detect_rows_into(img, rows, &mut m).unwrap();
-        m
-    }
+fn band_map(det: &mut EdgeDetector, img: &GrayF32Image, rows: std::ops::Range<usize>) -> Result<EdgeMap> {
+    let mut m = EdgeMap::default();
+    det.detect_rows_into(img, rows, &mut m)?;
+    Ok(m)
 }
