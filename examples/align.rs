@@ -120,7 +120,7 @@ fn params(args: &Args, dip: f64) -> OnlineParams {
 fn from_poses(args: &Args, imu: &Imu, poses: &Path) -> Result<rhvm::calib::online::SpatioTemporal, BoxError> {
     let log = read_pose_csv(open(poses)?)?;
     let down = Vector3::new(args.pattern_down[0], args.pattern_down[1], args.pattern_down[2]);
-    if !(down.norm() > 0.0) {
+    if down.norm().is_nan() || down.norm() <= 0.0 {
         return Err("--pattern-down must be a non-zero vector".into());
     }
     let down = down.normalize();

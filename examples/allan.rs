@@ -63,8 +63,11 @@ fn load_font(path: Option<&PathBuf>) -> Result<(), BoxError> {
     Err("no TrueType font found: pass --font".into())
 }
 
+/// One column per axis, the sample rate, and the noise truth (simulation).
+type Columns = (Vec<Vec<f64>>, f64, Option<ImuNoise>);
+
 /// The columns of a log (or a simulation) and its sample rate.
-fn columns(args: &Args) -> Result<(Vec<Vec<f64>>, f64, Option<ImuNoise>), BoxError> {
+fn columns(args: &Args) -> Result<Columns, BoxError> {
     let (times, gyro, accel, mag, truth) = match &args.log {
         Some(p) => {
             let f = std::fs::File::open(p).map_err(|e| format!("{}: {e}", p.display()))?;

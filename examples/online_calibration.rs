@@ -111,23 +111,22 @@ fn run_level(k: &CameraIntrinsics, sigma: f64, trials: usize, rng: &mut SplitMix
         let (h, v) = synthetic_horizons(k, &att, sigma, || rng.gauss())?;
         let c = calibrate_online(&h, &v, k.width, k.height, &OnlineParams::default())?;
         let e = c.ml.params.relative_errors(&truth);
-        for i in 0..4 {
-            s.ml[i] += e[i] / trials as f64;
+        for (acc, ei) in s.ml.iter_mut().zip(e) {
+            *acc += ei / trials as f64;
         }
         s.worst_ml = s.worst_ml.max(c.ml.params.max_relative_error(&truth));
         s.constrained_f += ((c.constrained.params.fx - truth.fx) / truth.fx).abs() / trials as f64;
         match &c.closed_form {
             Ok(cf) => {
                 let e = cf.relative_errors(&truth);
-                for i in 0..4 {
-                    cf_all[i].push(e[i]);
+                for (all, ei) in cf_all.iter_mut().zip(e) {
+                    all.push(ei);
                 }
             }
             Err(_) => s.cf_failed += 1,
         }
     }
-    for i in 0..4 {
-        let v = &mut cf_all[i];
+    for (i, v) in cf_all.iter_mut().enumerate() {
         if v.is_empty() {
             s.cf_mean[i] = f64::NAN;
             s.cf_median[i] = f64::NAN;
