@@ -13,7 +13,7 @@
 
 use clap::Parser;
 use plotters::prelude::*;
-use rhvm::arcs::dataset::{ClipEvents, EventMetrics, StudyConfig, run_study};
+use rhvm::arcs::dataset::{ClipEvents, EventMetrics, SimClipSpec, StudyConfig, run_study};
 use rhvm::arcs::{ArcsModel, RocPoint, tomek_ranking, tomek_ranking_cv};
 use std::path::{Path, PathBuf};
 use std::time::Instant;
@@ -230,7 +230,7 @@ fn main() -> Result<(), BoxError> {
     let cmp = &report.comparison;
     let train = &cmp.with_cleaning;
     let summary = serde_json::json!({
-        "clips": {"train": cfg.train.iter().map(|s| s.name()).collect::<Vec<_>>(), "test": cfg.test.iter().map(|s| s.name()).collect::<Vec<_>>()},
+        "clips": {"train": cfg.train.iter().map(SimClipSpec::name).collect::<Vec<_>>(), "test": cfg.test.iter().map(SimClipSpec::name).collect::<Vec<_>>()},
         "frames_per_clip": args.frames, "size": [args.width, args.height],
         "train_events": {"positives": report.train_split.data.n_positive(), "negatives": report.train_split.data.len() - report.train_split.data.n_positive(), "rows_used": report.train_rows.len()},
         "test_events": {"positives": report.test_split.data.n_positive(), "negatives": report.test_split.data.len() - report.test_split.data.n_positive()},
@@ -274,7 +274,7 @@ fn main() -> Result<(), BoxError> {
             args.frames,
             args.width,
             args.height,
-            cfg.train.iter().map(|s| s.name()).collect::<Vec<_>>(),
+            cfg.train.iter().map(SimClipSpec::name).collect::<Vec<_>>(),
             cmp.with_eval.auc,
             report.test_metrics.blows_detected,
             report.test_metrics.blows,
