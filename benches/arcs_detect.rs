@@ -13,6 +13,8 @@
 //!
 //! `cargo bench --bench arcs_detect -- --warm-up-time 1 --measurement-time 3`
 
+#![allow(clippy::expect_used)]
+
 use criterion::{Criterion, criterion_group, criterion_main};
 use rhvm::arcs::ArcsModel;
 use rhvm::arcs::dataset::{SeaState, SimClipSpec, rotation_homography, sim_clip_config};
