@@ -36,11 +36,12 @@ fn main() -> Result<(), Box<dyn Error>> {
             let ec = out.corrected.map(|c| horizon_error(&c, &t));
             let em = out.measured.map(|c| horizon_error(&c, &t));
             println!(
-                "{i:4} WRONG status {:?} det {:?} roi {} dev {:?}\n     corrected {:?}\n     measured {:?}\n     truth yl {:.1} yr {:.1}",
+                "{i:4} WRONG status {:?} det {:?} roi {} dev {:?} visible {:.3}\n     corrected {:?}\n     measured {:?}\n     truth yl {:.1} yr {:.1}",
                 out.status,
                 out.detection,
                 out.in_roi,
                 out.deviation.map(f64::round),
+                truth.horizon_visible_fraction,
                 ec.map(|e| (e.position.round(), e.angle.to_degrees())),
                 em.map(|e| (e.position.round(), e.angle.to_degrees())),
                 t.y_left,

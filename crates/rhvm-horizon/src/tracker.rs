@@ -181,6 +181,10 @@ pub struct HorizonTracker {
     settled: u32,
     pending: Option<Horizon>,
     pending_count: u32,
+    /// `false` while the track rests on its first measurement alone (a
+    /// tentative track): a far measurement then replaces it instead of
+    /// being damped, so one wrong acquisition cannot gate out the horizon.
+    confirmed: bool,
 }
 
 fn deviation(a: &Horizon, b: &Horizon) -> f64 {
@@ -221,6 +225,7 @@ impl HorizonTracker {
             settled: 0,
             pending: None,
             pending_count: 0,
+            confirmed: false,
         })
     }
 
@@ -237,6 +242,7 @@ impl HorizonTracker {
         self.settled = 0;
         self.pending = None;
         self.pending_count = 0;
+        self.confirmed = false;
     }
 
     /// Switches the detector's edge mode (driven by the haze decision).
@@ -370,6 +376,7 @@ impl HorizonTracker {
                 self.settled = 1;
                 self.pending = None;
                 self.pending_count = 0;
+                self.confirmed = prior.is_some();
                 accepted_status
             }
             (Some(m), true) => {
@@ -383,7 +390,21 @@ impl HorizonTracker {
                     self.settled = if d <= sigma { self.settled.saturating_add(1) } else { 0 };
                     self.pending = None;
                     self.pending_count = 0;
+                    self.confirmed = true;
                     accepted_status
+                } else if !self.confirmed && prior.is_none() {
+                    // A tentative track that the next measurement does not
+                    // confirm: start again from the new measurement.
+                    let mut e = LineEkf::new(&z, xc, self.cfg.measurement_noise);
+                    let vel = (d_t / t0).powi(2);
+                    e.p[(3, 3)] = vel;
+                    e.p[(4, 4)] = (vel.sqrt() / xc.max(1.0)).powi(2);
+                    self.ekf = Some(e);
+                    self.last_accepted_t = t;
+                    self.settled = 1;
+                    self.pending = None;
+                    self.pending_count = 0;
+                    TrackStatus::Detected
                 } else {
                     // Damped (Fig. 5.19), unless it persists: re-acquire.
                     let consistent = self.pending.is_some_and(|p| deviation(&m, &p) <= d_t);
@@ -400,6 +421,8 @@ impl HorizonTracker {
                         self.pending = None;
                         self.pending_count = 0;
                         self.settled = 1;
+                        // Mutually consistent: confirmed already.
+                        self.confirmed = true;
                         TrackStatus::Detected
                     } else {
                         if let Some(e) = self.ekf.as_mut() {

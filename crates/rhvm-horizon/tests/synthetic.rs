@@ -162,6 +162,23 @@ fn brief_false_detection_is_damped_and_occlusion_is_coasted() {
 }
 
 #[test]
+fn a_wrong_first_acquisition_is_replaced_at_once() {
+    // The first frame shows a strong false line only (the rough preset's
+    // cloud band); from the second frame on, the real horizon. A track that
+    // rests on one measurement must not gate the real line out.
+    let mut tr = HorizonTracker::new(TrackerConfig::default()).unwrap();
+    let fake = Horizon::new(560.0, 580.0, 1280).unwrap();
+    let out = tr.process(&scene(1280, 720, Some(&fake), 1, 20), 0.0).unwrap();
+    assert_eq!(out.status, TrackStatus::Detected, "{out:?}");
+    let real = Horizon::new(300.0, 320.0, 1280).unwrap();
+    for k in 0..4u32 {
+        let out = tr.process(&scene(1280, 720, Some(&real), 2 + k, 20), f64::from(k + 1) * 0.04).unwrap();
+        assert!(matches!(out.status, TrackStatus::Detected | TrackStatus::Tracked), "frame {k}: {out:?}");
+        assert!(horizon_error(&out.corrected.unwrap(), &real).position < 1.0, "frame {k}: {out:?}");
+    }
+}
+
+#[test]
 fn external_prior_replaces_the_prediction() {
     let mut tr = HorizonTracker::new(TrackerConfig::default()).unwrap();
     let truth = Horizon::new(400.0, 420.0, 1280).unwrap();
