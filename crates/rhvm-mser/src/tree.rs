@@ -174,43 +174,93 @@ const VISITED: u32 = 1 << 31;
 /// Key of the padded border: visited, and above every level, so that the
 /// on-demand floods of a node's pixels stop at it with the level test alone.
 const BORDER: u32 = VISITED | (1 << 30);
-/// The padded keys: `u16` for 8-bit images (half the memory traffic of the
-/// flood), `u32` for 16-bit ones; the visited flag is the top bit.
+/// Which buffer of [`Keys`] holds the padded keys.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Default)]
+enum KeyKind {
+    /// `u8` keys for 8-bit images whose key 255 is unused: a visited pixel
+    /// (and the border) is 255, a quarter of the `u32` memory traffic.
+    #[default]
+    Byte,
+    /// `u16` keys for the other 8-bit images; the visited flag is bit 15.
+    Narrow,
+    /// `u32` keys for 16-bit images; the visited flag is bit 31.
+    Wide,
+}
+
+/// The padded keys: `u8` for 8-bit images that leave key 255 unused (the
+/// working set of a 1280×720 flood then fits a 2 MB L2 cache), `u16` for the
+/// other 8-bit images, `u32` for 16-bit ones.
 #[derive(Debug, Clone, Default)]
 struct Keys {
     wide: Vec<u32>,
     narrow: Vec<u16>,
-    is_narrow: bool,
+    byte: Vec<u8>,
+    kind: KeyKind,
 }
 
 impl Keys {
     fn len(&self) -> usize {
-        if self.is_narrow { self.narrow.len() } else { self.wide.len() }
+        match self.kind {
+            KeyKind::Byte => self.byte.len(),
+            KeyKind::Narrow => self.narrow.len(),
+            KeyKind::Wide => self.wide.len(),
+        }
     }
 
     /// The key of padded pixel `p` without the visited flag (above every
-    /// level on the border).
+    /// level on the border). For `u8` keys the flood overwrites the visited
+    /// pixels' keys, which the builds that read them afterwards restore.
     #[inline]
     fn level(&self, p: usize) -> u32 {
-        if self.is_narrow { u32::from(self.narrow[p] & 0x7fff) } else { self.wide[p] & !VISITED }
+        match self.kind {
+            KeyKind::Byte => u32::from(self.byte[p]),
+            KeyKind::Narrow => u32::from(self.narrow[p] & 0x7fff),
+            KeyKind::Wide => self.wide[p] & !VISITED,
+        }
     }
 }
 
-/// A padded key type.
+/// A padded key type. A visited pixel's key (and the border's) is never
+/// below a level, so the flood's descent test needs no visited test.
 trait Key: Copy + Send + Sync + 'static {
-    /// The visited flag.
-    const VISITED: u32;
     /// The border's key: visited, and above every level.
     const BORDER: u32;
     /// Whether the boundary heap's bitmask needs a summary level (more than 256 levels).
     const SUMMARY: bool;
     fn get(self) -> u32;
     fn set(v: u32) -> Self;
+    /// Whether key `k` (from [`Key::get`]) is a pixel not yet visited.
+    fn free(k: u32) -> bool;
+    /// The key stored for a visited pixel of key `k`.
+    fn mark(k: u32) -> u32;
     fn pick(k: &mut Keys) -> &mut Vec<Self>;
 }
 
+impl Key for u8 {
+    const BORDER: u32 = 255;
+    const SUMMARY: bool = false;
+    #[inline]
+    fn get(self) -> u32 {
+        u32::from(self)
+    }
+    #[inline]
+    fn set(v: u32) -> Self {
+        v as u8
+    }
+    #[inline]
+    fn free(k: u32) -> bool {
+        k != 255
+    }
+    #[inline]
+    fn mark(_: u32) -> u32 {
+        255
+    }
+    fn pick(k: &mut Keys) -> &mut Vec<Self> {
+        &mut k.byte
+    }
+}
+
 impl Key for u16 {
-    const VISITED: u32 = 1 << 15;
     const BORDER: u32 = (1 << 15) | (1 << 14);
     const SUMMARY: bool = false;
     #[inline]
@@ -221,13 +271,20 @@ impl Key for u16 {
     fn set(v: u32) -> Self {
         v as u16
     }
+    #[inline]
+    fn free(k: u32) -> bool {
+        k & (1 << 15) == 0
+    }
+    #[inline]
+    fn mark(k: u32) -> u32 {
+        k | (1 << 15)
+    }
     fn pick(k: &mut Keys) -> &mut Vec<Self> {
         &mut k.narrow
     }
 }
 
 impl Key for u32 {
-    const VISITED: u32 = VISITED;
     const BORDER: u32 = BORDER;
     const SUMMARY: bool = true;
     #[inline]
@@ -237,6 +294,14 @@ impl Key for u32 {
     #[inline]
     fn set(v: u32) -> Self {
         v
+    }
+    #[inline]
+    fn free(k: u32) -> bool {
+        k & VISITED == 0
+    }
+    #[inline]
+    fn mark(k: u32) -> u32 {
+        k | VISITED
     }
     fn pick(k: &mut Keys) -> &mut Vec<Self> {
         &mut k.wide
@@ -387,7 +452,7 @@ pub struct ComponentTree {
     /// Whether the build labelled every pixel with its node (`node_of`).
     labels: bool,
     /// Padded size `(pw, ph)` and key width the border of `keys` and `node_of` was written for.
-    layout: (usize, usize, bool),
+    layout: (usize, usize, KeyKind),
     /// Padded keys, [`BORDER`] on the border, [`VISITED`] set on flooded pixels.
     keys: Keys,
     start: Vec<u32>,
@@ -410,6 +475,9 @@ pub struct ComponentTree {
     queue: Vec<u32>,
     out_level: Vec<u32>,
     keep: Vec<bool>,
+    /// Tests: build 8-bit images with `u16` keys even where `u8` keys fit.
+    #[cfg(test)]
+    force_narrow: bool,
 }
 
 impl ComponentTree {
@@ -478,13 +546,22 @@ impl ComponentTree {
             return Err(MserError::RoiOutside { x: roi.x, y: roi.y, w: roi.width, h: roi.height, width, height });
         }
         self.prepare(data, width as usize, roi, polarity);
-        match (self.keys.is_narrow, mode) {
-            (true, Build::Full) => self.flood::<u16, true, true>(),
-            (true, Build::Labels) => self.flood::<u16, false, true>(),
-            (true, Build::Areas) => self.flood::<u16, false, false>(),
-            (false, Build::Full) => self.flood::<u32, true, true>(),
-            (false, Build::Labels) => self.flood::<u32, false, true>(),
-            (false, Build::Areas) => self.flood::<u32, false, false>(),
+        match (self.keys.kind, mode) {
+            (KeyKind::Byte, Build::Full) => self.flood::<u8, true, true>(),
+            (KeyKind::Byte, Build::Labels) => self.flood::<u8, false, true>(),
+            (KeyKind::Byte, Build::Areas) => self.flood::<u8, false, false>(),
+            (KeyKind::Narrow, Build::Full) => self.flood::<u16, true, true>(),
+            (KeyKind::Narrow, Build::Labels) => self.flood::<u16, false, true>(),
+            (KeyKind::Narrow, Build::Areas) => self.flood::<u16, false, false>(),
+            (KeyKind::Wide, Build::Full) => self.flood::<u32, true, true>(),
+            (KeyKind::Wide, Build::Labels) => self.flood::<u32, false, true>(),
+            (KeyKind::Wide, Build::Areas) => self.flood::<u32, false, false>(),
+        }
+        // `u8` keys lost their levels to the visited marks; the on-demand
+        // floods of the public and the detector's trees read them (the area
+        // filters' trees do not: their keys are rewritten or dropped)
+        if self.keys.kind == KeyKind::Byte && mode != Build::Labels {
+            copy_keys(data, width as usize, roi, self.pw, self.key_mask, &mut self.keys.byte);
         }
         self.moments = mode == Build::Full;
         self.labels = mode != Build::Areas;
@@ -511,30 +588,59 @@ impl ComponentTree {
             Polarity::Dark => 0,
         };
         let levels = P::MAX as usize + 1;
-        let narrow = P::MAX <= 255;
-        self.keys.is_narrow = narrow;
-        if self.layout != (pw, ph, narrow) {
-            self.layout = (pw, ph, narrow);
-            self.keys.wide.clear();
-            self.keys.narrow.clear();
-            if narrow {
-                self.keys.narrow.resize(pw * ph, <u16 as Key>::BORDER as u16);
-            } else {
-                self.keys.wide.resize(pw * ph, BORDER);
-            }
-            self.node_of.clear();
-            self.node_of.resize(pw * ph, NONE);
-        }
         self.start.clear();
         self.start.resize(levels + 1, 0);
         let mask = self.key_mask;
-        let hist = &mut self.start[1..];
-        if narrow {
-            copy_keys(data, stride, roi, pw, mask, &mut self.keys.narrow, hist);
+        count_keys(data, stride, roi, mask, &mut self.start[1..]);
+        let kind = if P::MAX > 255 {
+            KeyKind::Wide
+        } else if self.start[256] == 0 && !self.narrow_only() {
+            // no pixel has key 255: it can mark the visited pixels
+            KeyKind::Byte
         } else {
-            copy_keys(data, stride, roi, pw, mask, &mut self.keys.wide, hist);
+            KeyKind::Narrow
+        };
+        self.set_layout(pw, ph, kind);
+        match kind {
+            KeyKind::Byte => copy_keys(data, stride, roi, pw, mask, &mut self.keys.byte),
+            KeyKind::Narrow => copy_keys(data, stride, roi, pw, mask, &mut self.keys.narrow),
+            KeyKind::Wide => copy_keys(data, stride, roi, pw, mask, &mut self.keys.wide),
         }
         self.layout_heap();
+    }
+
+    #[cfg(test)]
+    fn narrow_only(&self) -> bool {
+        self.force_narrow
+    }
+
+    #[cfg(not(test))]
+    #[inline]
+    fn narrow_only(&self) -> bool {
+        false
+    }
+
+    /// Selects the key buffer; its border (key [`Key::BORDER`]) and
+    /// `node_of`'s border are written only when the padded size or the key
+    /// type changes: the flood never writes them, and every inner pixel is
+    /// rewritten by each build.
+    fn set_layout(&mut self, pw: usize, ph: usize, kind: KeyKind) {
+        self.keys.kind = kind;
+        if self.layout != (pw, ph, kind) {
+            if (self.layout.0, self.layout.1) != (pw, ph) {
+                self.node_of.clear();
+                self.node_of.resize(pw * ph, NONE);
+            }
+            self.layout = (pw, ph, kind);
+            self.keys.wide.clear();
+            self.keys.narrow.clear();
+            self.keys.byte.clear();
+            match kind {
+                KeyKind::Byte => self.keys.byte.resize(pw * ph, <u8 as Key>::BORDER as u8),
+                KeyKind::Narrow => self.keys.narrow.resize(pw * ph, <u16 as Key>::BORDER as u16),
+                KeyKind::Wide => self.keys.wide.resize(pw * ph, BORDER),
+            }
+        }
     }
 
     /// From the histogram in `start[1..]`: the offsets of the boundary
@@ -587,7 +693,7 @@ impl ComponentTree {
 
         let mut cur = pw + 1;
         let mut cur_key = keys[cur].get();
-        keys[cur] = K::set(cur_key | K::VISITED);
+        keys[cur] = K::set(K::mark(cur_key));
         // the open component on top of the stack is kept out of it, in `tn`,
         // and its area in a register (`nodes[tn].area` is stale until written back)
         let mut tn = 0u32;
@@ -632,7 +738,7 @@ impl ComponentTree {
                         // a visited pixel's key has bit 31 set: never below cur_key
                         if nk < cur_key {
                             // descend: open a component at the lower key
-                            keys[n] = K::set(nk | K::VISITED);
+                            keys[n] = K::set(K::mark(nk));
                             // push `cur` back on the current level's stack, whose
                             // top is written back: the flood leaves the level
                             let ck = cur_key as usize;
@@ -657,8 +763,8 @@ impl ComponentTree {
                             }
                             continue $l;
                         }
-                        if nk & K::VISITED == 0 {
-                            keys[n] = K::set(nk | K::VISITED);
+                        if K::free(nk) {
+                            keys[n] = K::set(K::mark(nk));
                             push!(nk as usize, n as u32);
                         }
                     }
@@ -1240,19 +1346,31 @@ impl ComponentTree {
         self.start.clear();
         self.start.resize(self.pix_max as usize + 2, 0);
         let pw = self.pw;
+        let first = match self.keys.kind {
+            KeyKind::Wide => KeyKind::Wide,
+            _ if self.narrow_only() => KeyKind::Narrow,
+            _ => KeyKind::Byte,
+        };
+        self.set_layout(pw, h + 2, first);
         let Self { keys, node_of, start, .. } = self;
-        let hist = &mut start[1..];
-        if keys.is_narrow {
-            rekey(&mut keys.narrow, node_of, &out, flip, pw, w, h, hist);
-        } else {
-            rekey(&mut keys.wide, node_of, &out, flip, pw, w, h, hist);
+        match first {
+            KeyKind::Byte => rekey(&mut keys.byte, node_of, &out, flip, pw, w, h, &mut start[1..]),
+            KeyKind::Narrow => rekey(&mut keys.narrow, node_of, &out, flip, pw, w, h, &mut start[1..]),
+            KeyKind::Wide => rekey(&mut keys.wide, node_of, &out, flip, pw, w, h, &mut start[1..]),
+        }
+        if first == KeyKind::Byte && self.start[256] != 0 {
+            // the filtered image has key 255: `u16` keys after all
+            self.start.fill(0);
+            self.set_layout(pw, h + 2, KeyKind::Narrow);
+            let Self { keys, node_of, start, .. } = self;
+            rekey(&mut keys.narrow, node_of, &out, flip, pw, w, h, &mut start[1..]);
         }
         self.out_level = out;
         self.layout_heap();
-        if self.keys.is_narrow {
-            self.flood::<u16, false, true>();
-        } else {
-            self.flood::<u32, false, true>();
+        match self.keys.kind {
+            KeyKind::Byte => self.flood::<u8, false, true>(),
+            KeyKind::Narrow => self.flood::<u16, false, true>(),
+            KeyKind::Wide => self.flood::<u32, false, true>(),
         }
         self.moments = false;
         self.labels = true;
@@ -1317,30 +1435,29 @@ fn rekey<K: Key>(
     }
 }
 
-/// Copies the keys `grey ^ mask` of `roi` into the inner pixels of the
-/// padded buffer `dst` and counts their histogram into `hist`.
-fn copy_keys<P: Pixel, K: Key>(
-    data: &[P],
-    stride: usize,
-    roi: Rect,
-    pw: usize,
-    mask: u32,
-    dst: &mut [K],
-    hist: &mut [u32],
-) {
+/// Counts the histogram of the keys `grey ^ mask` of `roi` into `hist`.
+fn count_keys<P: Pixel>(data: &[P], stride: usize, roi: Rect, mask: u32, hist: &mut [u32]) {
     let w = roi.width as usize;
     // `hist` has one bin per level and the keys are at most `P::MAX`: the
     // masked index needs no bounds check
     let hist = &mut hist[..=P::MAX as usize];
     for y in 0..roi.height as usize {
         let src = &data[(roi.y as usize + y) * stride + roi.x as usize..][..w];
-        let row = (y + 1) * pw + 1;
-        // two loops: the copy vectorises, the histogram is left alone
-        for (d, s) in dst[row..row + w].iter_mut().zip(src) {
-            *d = K::set(s.grey() ^ mask);
-        }
         for s in src {
             hist[((s.grey() ^ mask) & P::MAX) as usize] += 1;
+        }
+    }
+}
+
+/// Copies the keys `grey ^ mask` of `roi` into the inner pixels of the
+/// padded buffer `dst` (a loop that vectorises).
+fn copy_keys<P: Pixel, K: Key>(data: &[P], stride: usize, roi: Rect, pw: usize, mask: u32, dst: &mut [K]) {
+    let w = roi.width as usize;
+    for y in 0..roi.height as usize {
+        let src = &data[(roi.y as usize + y) * stride + roi.x as usize..][..w];
+        let row = (y + 1) * pw + 1;
+        for (d, s) in dst[row..row + w].iter_mut().zip(src) {
+            *d = K::set(s.grey() ^ mask);
         }
     }
 }
@@ -1455,4 +1572,89 @@ pub(crate) fn check_size(width: u32, height: u32) -> Result<(), MserError> {
         return Err(MserError::TooLarge { width, height });
     }
     Ok(())
+}
+
+#[cfg(test)]
+mod tests {
+    #![allow(clippy::unwrap_used)]
+    use super::*;
+    use proptest::prelude::*;
+
+    /// Everything a build leaves behind: nodes, order, features, pixel sets.
+    type Snapshot = (Vec<(u32, u32, u32, u32)>, Vec<u32>, Vec<RegionFeatures>, Vec<Vec<[u32; 2]>>);
+
+    fn snapshot(t: &mut ComponentTree) -> Snapshot {
+        let nodes = t.nodes.iter().map(|n| (n.area, n.level, n.parent, n.seed)).collect();
+        let ids: Vec<NodeId> = t.bottom_up().collect();
+        let feats = ids.iter().map(|&n| t.features(n)).collect();
+        let px = ids.iter().map(|&n| t.pixels(n).unwrap()).collect();
+        (nodes, t.order.clone(), feats, px)
+    }
+
+    fn grey_image(w: u32, h: u32, v: &[u32]) -> image::GrayImage {
+        image::GrayImage::from_raw(w, h, v.iter().map(|&x| x as u8).collect()).unwrap()
+    }
+
+    proptest! {
+        #![proptest_config(ProptestConfig { cases: 300, ..ProptestConfig::default() })]
+
+        /// The `u8` keys (8-bit images without key 255) give the tree, the
+        /// features, the pixel sets and the area filters of the `u16` keys.
+        #[test]
+        fn byte_keys_equal_narrow_keys(
+            (w, h, v) in (1u32..12, 1u32..12).prop_flat_map(|(w, h)| {
+                (Just(w), Just(h), proptest::collection::vec(0u32..256, (w * h) as usize))
+            }),
+            lambda in 1u32..20,
+        ) {
+            let img = grey_image(w, h, &v);
+            for pol in [Polarity::Bright, Polarity::Dark] {
+                let (mut a, mut b) = (ComponentTree::new(), ComponentTree { force_narrow: true, ..ComponentTree::default() });
+                a.build(&img, pol).unwrap();
+                b.build(&img, pol).unwrap();
+                let unused = !img.as_raw().contains(&if pol == Polarity::Bright { 0 } else { 255 });
+                prop_assert_eq!(a.keys.kind == KeyKind::Byte, unused);
+                prop_assert_eq!(b.keys.kind, KeyKind::Narrow);
+                prop_assert_eq!(snapshot(&mut a), snapshot(&mut b));
+                for mode in [Build::Areas, Build::Labels] {
+                    let roi = Rect::new(0, 0, w, h);
+                    a.build_slice(img.as_raw(), w, h, roi, pol, mode).unwrap();
+                    b.build_slice(img.as_raw(), w, h, roi, pol, mode).unwrap();
+                    prop_assert_eq!(&a.nodes.iter().map(|n| (n.area, n.level, n.parent)).collect::<Vec<_>>(),
+                        &b.nodes.iter().map(|n| (n.area, n.level, n.parent)).collect::<Vec<_>>());
+                    prop_assert_eq!(&a.order, &b.order);
+                }
+                // closing then opening: the filtered image may bring key 255
+                // back (the fallback to u16 keys in the second flood)
+                let (mut da, mut db) = (vec![0u8; (w * h) as usize], vec![0u8; (w * h) as usize]);
+                let roi = Rect::new(0, 0, w, h);
+                a.build_slice(img.as_raw(), w, h, roi, pol, Build::Labels).unwrap();
+                b.build_slice(img.as_raw(), w, h, roi, pol, Build::Labels).unwrap();
+                a.area_filter_twice_into(lambda, lambda, &mut da).unwrap();
+                b.area_filter_twice_into(lambda, lambda, &mut db).unwrap();
+                prop_assert_eq!(da, db);
+            }
+        }
+    }
+
+    /// The fallback of the closing-then-opening's second flood to `u16`
+    /// keys happens, and the `u8` first flood too.
+    #[test]
+    fn second_flood_falls_back_to_narrow_keys() {
+        // Dark first (key = grey): no grey 255, so u8 keys; the closing
+        // keeps the 0 pixels of a large dark region, and the opening's
+        // keys (255 − grey) then hold 255
+        let mut v = vec![40u32; 64];
+        for x in v.iter_mut().take(32) {
+            *x = 0;
+        }
+        let img = grey_image(8, 8, &v);
+        let mut t = ComponentTree::new();
+        t.build_slice(img.as_raw(), 8, 8, Rect::new(0, 0, 8, 8), Polarity::Dark, Build::Labels).unwrap();
+        assert_eq!(t.keys.kind, KeyKind::Byte);
+        let mut out = vec![0u8; 64];
+        t.area_filter_twice_into(4, 4, &mut out).unwrap();
+        assert_eq!(t.keys.kind, KeyKind::Narrow);
+        assert_eq!(out, img.as_raw().clone());
+    }
 }
