@@ -227,6 +227,8 @@ trait Key: Copy + Send + Sync + 'static {
     const BORDER: u32;
     /// Whether the boundary heap's bitmask needs a summary level (more than 256 levels).
     const SUMMARY: bool;
+    /// The largest level (`2^k − 1`): the level tables have one entry more.
+    const LEVEL_MASK: usize;
     fn get(self) -> u32;
     fn set(v: u32) -> Self;
     /// Whether key `k` (from [`Key::get`]) is a pixel not yet visited.
@@ -239,6 +241,7 @@ trait Key: Copy + Send + Sync + 'static {
 impl Key for u8 {
     const BORDER: u32 = 255;
     const SUMMARY: bool = false;
+    const LEVEL_MASK: usize = 255;
     #[inline]
     fn get(self) -> u32 {
         u32::from(self)
@@ -263,6 +266,7 @@ impl Key for u8 {
 impl Key for u16 {
     const BORDER: u32 = (1 << 15) | (1 << 14);
     const SUMMARY: bool = false;
+    const LEVEL_MASK: usize = 255;
     #[inline]
     fn get(self) -> u32 {
         u32::from(self)
@@ -287,6 +291,7 @@ impl Key for u16 {
 impl Key for u32 {
     const BORDER: u32 = BORDER;
     const SUMMARY: bool = true;
+    const LEVEL_MASK: usize = 65535;
     #[inline]
     fn get(self) -> u32 {
         self
@@ -684,11 +689,17 @@ impl ComponentTree {
         let Self { keys, start, top, heap, bits, summary, stack, nodes, mom, order, node_of, .. } = self;
         // fixed-size buffers as slices, so their pointers and lengths stay in registers
         let keys = K::pick(keys).as_mut_slice();
-        let start = start.as_slice();
-        let top = top.as_mut_slice();
+        // the level tables have exactly `LEVEL_MASK + 1` entries (bitmask
+        // words: one per 64 levels): resliced to that constant length and
+        // indexed by masked levels, they need no bounds checks (the masks do
+        // not change a level)
+        const { assert!((K::LEVEL_MASK + 1).is_power_of_two()) };
+        let lm = K::LEVEL_MASK;
+        let start = &start[..=lm];
+        let top = &mut top[..=lm];
         let heap = heap.as_mut_slice();
-        let bits = bits.as_mut_slice();
-        let summary = summary.as_mut_slice();
+        let bits = &mut bits[..=lm >> 6];
+        let summary = &mut summary[..=lm >> 12];
         let node_of = node_of.as_mut_slice();
 
         let mut cur = pw + 1;
@@ -701,8 +712,8 @@ impl ComponentTree {
         // the current level's stack top and bottom in registers: `top[cur_key]`
         // is stale while the flood is at that level, and written back when it
         // leaves it (so a pop does not wait for the last push's store of the top)
-        let mut ctop = top[cur_key as usize];
-        let mut cstart = start[cur_key as usize];
+        let mut ctop = top[cur_key as usize & lm];
+        let mut cstart = start[cur_key as usize & lm];
         nodes.push(Node::fresh(cur_key, cur as u32));
         if MOMENTS {
             mom.push(Moments::fresh(cur_key));
@@ -714,9 +725,10 @@ impl ComponentTree {
             // edge to resume from.
             macro_rules! push {
                 ($pk:expr, $entry:expr) => {{
-                    let pk: usize = $pk;
-                    // at the current level the top is `ctop` (selected without
-                    // a branch; the store into the stale `top[cur_key]` is harmless)
+                    let pk: usize = $pk & lm;
+                    // at the current level the top is `ctop` (the store into
+                    // the stale `top[cur_key]` is harmless; a select without a
+                    // branch, `select_unpredictable`, measured slower)
                     let same = pk == cur_key as usize;
                     let tm = top[pk];
                     let t = if same { ctop } else { tm };
@@ -741,7 +753,7 @@ impl ComponentTree {
                             keys[n] = K::set(K::mark(nk));
                             // push `cur` back on the current level's stack, whose
                             // top is written back: the flood leaves the level
-                            let ck = cur_key as usize;
+                            let ck = cur_key as usize & lm;
                             heap[ctop as usize] = cur as u32;
                             top[ck] = ctop + 1;
                             let w = ck >> 6;
@@ -751,8 +763,8 @@ impl ComponentTree {
                             bits[w] |= 1 << (ck & 63);
                             cur = n;
                             cur_key = nk;
-                            ctop = top[nk as usize];
-                            cstart = start[nk as usize];
+                            ctop = top[nk as usize & lm];
+                            cstart = start[nk as usize & lm];
                             nodes[tn as usize].area = tn_area;
                             tn_area = 0;
                             stack.push(tn);
@@ -792,7 +804,7 @@ impl ComponentTree {
             // current level is not empty (most pops), found from its top
             // alone — no bitmask search on the dependency chain from one
             // pixel to the next, and no level change
-            let ck = cur_key as usize;
+            let ck = cur_key as usize & lm;
             if ctop != cstart {
                 ctop -= 1;
                 let entry = heap[ctop as usize];
@@ -816,7 +828,7 @@ impl ComponentTree {
                 bits[ck >> 6] &= !(1 << (ck & 63));
                 find_small(bits, ck)
             };
-            let Some(lvl) = found else {
+            let Some(lvl) = found.map(|l| l & lm) else {
                 nodes[tn as usize].area = tn_area;
                 break;
             };
