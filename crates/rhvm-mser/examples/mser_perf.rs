@@ -5,14 +5,20 @@
 //! beside the wall-clock median.
 //!
 //! `cargo run --release -p rhvm-mser --example mser_perf -- KERNEL N`
-//! with KERNEL one of `mser640`, `mser720`, `closeopen`, `track`, `none`,
+//! with KERNEL one of `mser640`, `mser720` (and `mser640z`, `mser720z`: the
+//! same frames with one black pixel), `closeopen`, `track`, `none`,
 //! or the synthetic floods `flat640`, `ramp640`, `noise640`, `checker640`
 //! (MSER+ on a constant image, a smooth ramp, uniform noise, and a 0/255
-//! checkerboard: the worst case of the 8-bit level search)
+//! checkerboard: the worst case of the 8-bit level search),
+//! `tree640`/`tree720` (the public `ComponentTree::build`, which accumulates
+//! every node's features during the flood, plus ψ for every node: what the
+//! detector would cost with features accumulated in its build), or `sizes`
+//! (MSER+ on the windy thermal frame at 320×240 … 1920×1080, printing the
+//! time per pixel of each: where the working set leaves the caches)
 //! (`none` only builds the frames: subtract its instruction count).
 
 use rhvm_core::GrayImage;
-use rhvm_mser::{AreaFilter, Mser, MserError, MserParams, MserTracker, TrackerParams};
+use rhvm_mser::{AreaFilter, ComponentTree, Mser, MserError, MserParams, MserTracker, Polarity, TrackerParams};
 use std::hint::black_box;
 use std::time::Instant;
 
@@ -55,9 +61,13 @@ fn main() -> Result<(), MserError> {
     let kernel = args.get(1).map_or("mser640", String::as_str).to_string();
     let n: usize = args.get(2).and_then(|s| s.parse().ok()).unwrap_or(100);
     let mut run: Box<dyn FnMut() -> Result<usize, MserError>> = match kernel.as_str() {
-        "mser640" | "mser720" => {
-            let (w, h) = if kernel == "mser640" { (640, 480) } else { (1280, 720) };
-            let img = thermal::clip(w, h, 21, 6, thermal::SeaState::Windy, 3).frames.swap_remove(20);
+        "mser640" | "mser720" | "mser640z" | "mser720z" => {
+            let (w, h) = if kernel.starts_with("mser640") { (640, 480) } else { (1280, 720) };
+            let mut img = thermal::clip(w, h, 21, 6, thermal::SeaState::Windy, 3).frames.swap_remove(20);
+            if kernel.ends_with('z') {
+                // one black pixel: key 255 is used (a skipped level for u8 keys)
+                img.put_pixel(0, 0, image::Luma([0]));
+            }
             let mut mser = Mser::new(MserParams::default())?;
             let mut out = Vec::new();
             Box::new(move || {
@@ -83,6 +93,20 @@ fn main() -> Result<(), MserError> {
                 mser.detect_into(black_box(&img), &mut out)?;
                 Ok(out.len())
             })
+        }
+        "tree640" | "tree720" => {
+            let (w, h) = if kernel == "tree640" { (640, 480) } else { (1280, 720) };
+            let img = thermal::clip(w, h, 21, 6, thermal::SeaState::Windy, 3).frames.swap_remove(20);
+            let mut tree = ComponentTree::new();
+            Box::new(move || {
+                tree.build(black_box(&img), Polarity::Bright)?;
+                tree.compute_variation(MserParams::default().delta);
+                Ok(tree.len())
+            })
+        }
+        "sizes" => {
+            sizes(n)?;
+            return Ok(());
         }
         "closeopen" => {
             let img = thermal::clip(640, 480, 21, 6, thermal::SeaState::Windy, 3).frames.swap_remove(20);
@@ -122,5 +146,36 @@ fn main() -> Result<(), MserError> {
         "{{\"kernel\": \"{kernel}\", \"n\": {n}, \"wall_median_ms\": {med:.3}, \"thread_cpu_ms\": {:.3}, \"result\": {last}}}",
         cpu as f64 / 1e6 / n.max(1) as f64
     );
+    Ok(())
+}
+
+/// MSER+ on the windy thermal frame at several sizes: median wall time and
+/// time per pixel, `rounds` rounds (the sizes interleaved).
+fn sizes(rounds: usize) -> Result<(), MserError> {
+    let sizes = [(320u32, 240u32), (640, 480), (960, 540), (1280, 720), (1920, 1080)];
+    let imgs: Vec<GrayImage> = sizes
+        .iter()
+        .map(|&(w, h)| thermal::clip(w, h, 21, 6, thermal::SeaState::Windy, 3).frames.swap_remove(20))
+        .collect();
+    let mut mser = Mser::new(MserParams::default())?;
+    let mut out = Vec::new();
+    for round in 0..rounds.max(1) {
+        for (img, &(w, h)) in imgs.iter().zip(&sizes) {
+            let reps = (40_000_000 / (w * h)).max(5) as usize;
+            let mut t = Vec::with_capacity(reps);
+            for _ in 0..reps {
+                let s = Instant::now();
+                mser.detect_into(black_box(img), &mut out)?;
+                t.push(s.elapsed().as_secs_f64());
+            }
+            t.sort_by(f64::total_cmp);
+            let med = t[reps / 2];
+            println!(
+                "{{\"round\": {round}, \"size\": \"{w}x{h}\", \"median_ms\": {:.3}, \"ns_per_pixel\": {:.2}}}",
+                med * 1e3,
+                med * 1e9 / f64::from(w * h)
+            );
+        }
+    }
     Ok(())
 }

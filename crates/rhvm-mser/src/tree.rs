@@ -196,6 +196,9 @@ struct Keys {
     narrow: Vec<u16>,
     byte: Vec<u8>,
     kind: KeyKind,
+    /// Padded size `(pw, ph)` each buffer's border was written for (byte,
+    /// narrow, wide): a buffer is kept while the size stays.
+    layouts: [(usize, usize); 3],
 }
 
 impl Keys {
@@ -456,8 +459,12 @@ pub struct ComponentTree {
     moments: bool,
     /// Whether the build labelled every pixel with its node (`node_of`).
     labels: bool,
-    /// Padded size `(pw, ph)` and key width the border of `keys` and `node_of` was written for.
-    layout: (usize, usize, KeyKind),
+    /// Padded size `(pw, ph)` the border of `node_of` was written for.
+    node_layout: (usize, usize),
+    /// For `u8` keys of an image that has key 255: the unused key level
+    /// taken out (the keys above it are one lower during the flood, and the
+    /// nodes' levels are put back after it); [`NONE`] otherwise.
+    skip: u32,
     /// Padded keys, [`BORDER`] on the border, [`VISITED`] set on flooded pixels.
     keys: Keys,
     start: Vec<u32>,
@@ -550,7 +557,7 @@ impl ComponentTree {
         {
             return Err(MserError::RoiOutside { x: roi.x, y: roi.y, w: roi.width, h: roi.height, width, height });
         }
-        self.prepare(data, width as usize, roi, polarity);
+        self.prepare(data, width as usize, roi, polarity, mode);
         match (self.keys.kind, mode) {
             (KeyKind::Byte, Build::Full) => self.flood::<u8, true, true>(),
             (KeyKind::Byte, Build::Labels) => self.flood::<u8, false, true>(),
@@ -562,11 +569,19 @@ impl ComponentTree {
             (KeyKind::Wide, Build::Labels) => self.flood::<u32, false, true>(),
             (KeyKind::Wide, Build::Areas) => self.flood::<u32, false, false>(),
         }
+        self.unskip_levels();
         // `u8` keys lost their levels to the visited marks; the on-demand
         // floods of the public and the detector's trees read them (the area
-        // filters' trees do not: their keys are rewritten or dropped)
+        // filters' trees do not: their keys are rewritten or dropped). An
+        // image with key 255 has its keys restored as `u16`.
         if self.keys.kind == KeyKind::Byte && mode != Build::Labels {
-            copy_keys(data, width as usize, roi, self.pw, self.key_mask, &mut self.keys.byte);
+            let (pw, mask) = (self.pw, self.key_mask);
+            if self.skip == NONE {
+                copy_keys(data, width as usize, roi, pw, mask, NONE, &mut self.keys.byte);
+            } else {
+                self.set_layout(pw, roi.height as usize + 2, KeyKind::Narrow);
+                copy_keys(data, width as usize, roi, pw, mask, NONE, &mut self.keys.narrow);
+            }
         }
         self.moments = mode == Build::Full;
         self.labels = mode != Build::Areas;
@@ -577,7 +592,7 @@ impl ComponentTree {
     /// out the boundary heap. The border (key [`BORDER`]) and `node_of`'s
     /// border are written only when the padded size changes: the flood never
     /// writes them, and every inner pixel is rewritten by each build.
-    fn prepare<P: Pixel>(&mut self, data: &[P], stride: usize, roi: Rect, polarity: Polarity) {
+    fn prepare<P: Pixel>(&mut self, data: &[P], stride: usize, roi: Rect, polarity: Polarity, mode: Build) {
         let w = roi.width as usize;
         let h = roi.height as usize;
         let pw = w + 2;
@@ -597,21 +612,54 @@ impl ComponentTree {
         self.start.resize(levels + 1, 0);
         let mask = self.key_mask;
         count_keys(data, stride, roi, mask, &mut self.start[1..]);
-        let kind = if P::MAX > 255 {
-            KeyKind::Wide
-        } else if self.start[256] == 0 && !self.narrow_only() {
-            // no pixel has key 255: it can mark the visited pixels
-            KeyKind::Byte
-        } else {
-            KeyKind::Narrow
-        };
+        // the full builds' grey sums need the keys themselves: no skipped level
+        self.skip = NONE;
+        let kind = if P::MAX > 255 { KeyKind::Wide } else { self.byte_keys(mode != Build::Full) };
         self.set_layout(pw, ph, kind);
+        let skip = self.skip;
         match kind {
-            KeyKind::Byte => copy_keys(data, stride, roi, pw, mask, &mut self.keys.byte),
-            KeyKind::Narrow => copy_keys(data, stride, roi, pw, mask, &mut self.keys.narrow),
-            KeyKind::Wide => copy_keys(data, stride, roi, pw, mask, &mut self.keys.wide),
+            KeyKind::Byte => copy_keys(data, stride, roi, pw, mask, skip, &mut self.keys.byte),
+            KeyKind::Narrow => copy_keys(data, stride, roi, pw, mask, skip, &mut self.keys.narrow),
+            KeyKind::Wide => copy_keys(data, stride, roi, pw, mask, skip, &mut self.keys.wide),
         }
         self.layout_heap();
+    }
+
+    /// From the 8-bit histogram in `start[1..]`: `u8` keys when key 255 is
+    /// unused, or (with `may_skip`) when some other level is unused — that
+    /// level is taken out (`skip`) and the histogram moved down over it;
+    /// `u16` keys otherwise.
+    fn byte_keys(&mut self, may_skip: bool) -> KeyKind {
+        self.skip = NONE;
+        if self.narrow_only() {
+            return KeyKind::Narrow;
+        }
+        if self.start[256] == 0 {
+            // no pixel has key 255: it can mark the visited pixels
+            return KeyKind::Byte;
+        }
+        if !may_skip {
+            return KeyKind::Narrow;
+        }
+        match (0..255usize).rev().find(|&l| self.start[l + 1] == 0) {
+            Some(u) => {
+                self.start.copy_within(u + 2..=256, u + 1);
+                self.start[256] = 0;
+                self.skip = u as u32;
+                KeyKind::Byte
+            }
+            None => KeyKind::Narrow,
+        }
+    }
+
+    /// Puts back the nodes' levels of a flood with a skipped level.
+    fn unskip_levels(&mut self) {
+        let skip = self.skip;
+        if skip != NONE {
+            for n in &mut self.nodes {
+                n.level += u32::from(n.level >= skip);
+            }
+        }
     }
 
     #[cfg(test)]
@@ -626,24 +674,24 @@ impl ComponentTree {
     }
 
     /// Selects the key buffer; its border (key [`Key::BORDER`]) and
-    /// `node_of`'s border are written only when the padded size or the key
-    /// type changes: the flood never writes them, and every inner pixel is
-    /// rewritten by each build.
+    /// `node_of`'s border are written only when the padded size changes: the
+    /// flood never writes them, and every inner pixel is rewritten by each
+    /// build. The buffers of the other key types are kept.
     fn set_layout(&mut self, pw: usize, ph: usize, kind: KeyKind) {
-        self.keys.kind = kind;
-        if self.layout != (pw, ph, kind) {
-            if (self.layout.0, self.layout.1) != (pw, ph) {
-                self.node_of.clear();
-                self.node_of.resize(pw * ph, NONE);
-            }
-            self.layout = (pw, ph, kind);
-            self.keys.wide.clear();
-            self.keys.narrow.clear();
-            self.keys.byte.clear();
+        if self.node_layout != (pw, ph) {
+            self.node_layout = (pw, ph);
+            self.node_of.clear();
+            self.node_of.resize(pw * ph, NONE);
+        }
+        let k = &mut self.keys;
+        k.kind = kind;
+        let i = kind as usize;
+        if k.layouts[i] != (pw, ph) {
+            k.layouts[i] = (pw, ph);
             match kind {
-                KeyKind::Byte => self.keys.byte.resize(pw * ph, <u8 as Key>::BORDER as u8),
-                KeyKind::Narrow => self.keys.narrow.resize(pw * ph, <u16 as Key>::BORDER as u16),
-                KeyKind::Wide => self.keys.wide.resize(pw * ph, BORDER),
+                KeyKind::Byte => fresh(&mut k.byte, pw * ph, <u8 as Key>::BORDER as u8),
+                KeyKind::Narrow => fresh(&mut k.narrow, pw * ph, <u16 as Key>::BORDER as u16),
+                KeyKind::Wide => fresh(&mut k.wide, pw * ph, BORDER),
             }
         }
     }
@@ -1358,6 +1406,7 @@ impl ComponentTree {
         self.start.clear();
         self.start.resize(self.pix_max as usize + 2, 0);
         let pw = self.pw;
+        self.skip = NONE;
         let first = match self.keys.kind {
             KeyKind::Wide => KeyKind::Wide,
             _ if self.narrow_only() => KeyKind::Narrow,
@@ -1371,11 +1420,20 @@ impl ComponentTree {
             KeyKind::Wide => rekey(&mut keys.wide, node_of, &out, flip, pw, w, h, &mut start[1..]),
         }
         if first == KeyKind::Byte && self.start[256] != 0 {
-            // the filtered image has key 255: `u16` keys after all
-            self.start.fill(0);
-            self.set_layout(pw, h + 2, KeyKind::Narrow);
-            let Self { keys, node_of, start, .. } = self;
-            rekey(&mut keys.narrow, node_of, &out, flip, pw, w, h, &mut start[1..]);
+            // the filtered image has key 255: a skipped level, or `u16` keys
+            if self.byte_keys(true) == KeyKind::Byte {
+                let skip = self.skip;
+                for y in 1..=h {
+                    for k in &mut self.keys.byte[y * pw + 1..][..w] {
+                        *k -= u8::from(u32::from(*k) > skip);
+                    }
+                }
+            } else {
+                self.start.fill(0);
+                self.set_layout(pw, h + 2, KeyKind::Narrow);
+                let Self { keys, node_of, start, .. } = self;
+                rekey(&mut keys.narrow, node_of, &out, flip, pw, w, h, &mut start[1..]);
+            }
         }
         self.out_level = out;
         self.layout_heap();
@@ -1384,6 +1442,7 @@ impl ComponentTree {
             KeyKind::Narrow => self.flood::<u16, false, true>(),
             KeyKind::Wide => self.flood::<u32, false, true>(),
         }
+        self.unskip_levels();
         self.moments = false;
         self.labels = true;
         self.area_filter_into(second_area, dst)
@@ -1462,16 +1521,24 @@ fn count_keys<P: Pixel>(data: &[P], stride: usize, roi: Rect, mask: u32, hist: &
 }
 
 /// Copies the keys `grey ^ mask` of `roi` into the inner pixels of the
-/// padded buffer `dst` (a loop that vectorises).
-fn copy_keys<P: Pixel, K: Key>(data: &[P], stride: usize, roi: Rect, pw: usize, mask: u32, dst: &mut [K]) {
+/// padded buffer `dst` (a loop that vectorises), one lower above the
+/// skipped level `skip` ([`NONE`]: none).
+fn copy_keys<P: Pixel, K: Key>(data: &[P], stride: usize, roi: Rect, pw: usize, mask: u32, skip: u32, dst: &mut [K]) {
     let w = roi.width as usize;
     for y in 0..roi.height as usize {
         let src = &data[(roi.y as usize + y) * stride + roi.x as usize..][..w];
         let row = (y + 1) * pw + 1;
         for (d, s) in dst[row..row + w].iter_mut().zip(src) {
-            *d = K::set(s.grey() ^ mask);
+            let k = s.grey() ^ mask;
+            *d = K::set(k - u32::from(k > skip));
         }
     }
+}
+
+/// Refills `v` with `len` copies of `x`.
+fn fresh<T: Copy>(v: &mut Vec<T>, len: usize, x: T) {
+    v.clear();
+    v.resize(len, x);
 }
 
 /// Visits the pixels of the component of `{key ≤ level}` that holds `seed`
@@ -1632,6 +1699,21 @@ mod tests {
                     let roi = Rect::new(0, 0, w, h);
                     a.build_slice(img.as_raw(), w, h, roi, pol, mode).unwrap();
                     b.build_slice(img.as_raw(), w, h, roi, pol, mode).unwrap();
+                    // an image with key 255 has a free level to skip (at most
+                    // 121 of the 256 levels are used)
+                    prop_assert_eq!(a.skip == NONE, unused);
+                    prop_assert_eq!(b.skip, NONE);
+                    if mode == Build::Areas {
+                        // the keys restored (as u16 when key 255 is used)
+                        let pw = w as usize + 2;
+                        for p in (1..=h as usize).flat_map(|y| (1..=w as usize).map(move |x| y * pw + x)) {
+                            prop_assert_eq!(a.keys.level(p), b.keys.level(p));
+                        }
+                        let ids: Vec<NodeId> = a.bottom_up().collect();
+                        for &n in &ids {
+                            prop_assert_eq!(a.features_scratch(n), b.features_scratch(n));
+                        }
+                    }
                     prop_assert_eq!(&a.nodes.iter().map(|n| (n.area, n.level, n.parent)).collect::<Vec<_>>(),
                         &b.nodes.iter().map(|n| (n.area, n.level, n.parent)).collect::<Vec<_>>());
                     prop_assert_eq!(&a.order, &b.order);
@@ -1649,10 +1731,34 @@ mod tests {
         }
     }
 
-    /// The fallback of the closing-then-opening's second flood to `u16`
-    /// keys happens, and the `u8` first flood too.
+    /// An image with all 256 levels gets `u16` keys (no level to skip), the
+    /// same tree as with a skipped level where one is free.
     #[test]
-    fn second_flood_falls_back_to_narrow_keys() {
+    fn all_levels_use_narrow_keys() {
+        let v: Vec<u32> = (0..256u32).map(|i| (i * 37) % 256).collect();
+        let img = grey_image(16, 16, &v);
+        let roi = Rect::new(0, 0, 16, 16);
+        let mut t = ComponentTree::new();
+        t.build_slice(img.as_raw(), 16, 16, roi, Polarity::Bright, Build::Areas).unwrap();
+        assert_eq!((t.keys.kind, t.skip), (KeyKind::Narrow, NONE));
+        let mut v2 = v.clone();
+        // grey 100 (key 155) freed; grey 0 (key 255) stays
+        let i = v.iter().position(|&g| g == 100).unwrap();
+        v2[i] = 101;
+        let img2 = grey_image(16, 16, &v2);
+        t.build_slice(img2.as_raw(), 16, 16, roi, Polarity::Bright, Build::Areas).unwrap();
+        assert_ne!(t.skip, NONE);
+        let mut n = ComponentTree { force_narrow: true, ..ComponentTree::default() };
+        n.build_slice(img2.as_raw(), 16, 16, roi, Polarity::Bright, Build::Areas).unwrap();
+        let key = |t: &ComponentTree| t.nodes.iter().map(|n| (n.area, n.level, n.parent)).collect::<Vec<_>>();
+        assert_eq!(key(&t), key(&n));
+    }
+
+    /// The closing-then-opening's second flood: `u8` keys with a skipped
+    /// level when the closed image has key 255 and a free level, `u16` keys
+    /// when it uses all 256 levels.
+    #[test]
+    fn second_flood_skips_a_level_or_falls_back_to_narrow_keys() {
         // Dark first (key = grey): no grey 255, so u8 keys; the closing
         // keeps the 0 pixels of a large dark region, and the opening's
         // keys (255 − grey) then hold 255
@@ -1663,10 +1769,20 @@ mod tests {
         let img = grey_image(8, 8, &v);
         let mut t = ComponentTree::new();
         t.build_slice(img.as_raw(), 8, 8, Rect::new(0, 0, 8, 8), Polarity::Dark, Build::Labels).unwrap();
-        assert_eq!(t.keys.kind, KeyKind::Byte);
+        assert_eq!((t.keys.kind, t.skip), (KeyKind::Byte, NONE));
         let mut out = vec![0u8; 64];
         t.area_filter_twice_into(4, 4, &mut out).unwrap();
+        assert_eq!(t.keys.kind, KeyKind::Byte);
+        assert_ne!(t.skip, NONE);
+        assert_eq!(out, img.as_raw().clone());
+        // all 256 levels, λ = 1 (the identity): no level to skip
+        let v: Vec<u32> = (0..256u32).map(|i| (i * 37) % 256).collect();
+        let img = grey_image(16, 16, &v);
+        let mut out = vec![0u8; 256];
+        t.build_slice(img.as_raw(), 16, 16, Rect::new(0, 0, 16, 16), Polarity::Dark, Build::Labels).unwrap();
         assert_eq!(t.keys.kind, KeyKind::Narrow);
+        t.area_filter_twice_into(1, 1, &mut out).unwrap();
+        assert_eq!((t.keys.kind, t.skip), (KeyKind::Narrow, NONE));
         assert_eq!(out, img.as_raw().clone());
     }
 }
