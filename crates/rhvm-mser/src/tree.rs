@@ -1528,9 +1528,16 @@ fn copy_keys<P: Pixel, K: Key>(data: &[P], stride: usize, roi: Rect, pw: usize, 
     for y in 0..roi.height as usize {
         let src = &data[(roi.y as usize + y) * stride + roi.x as usize..][..w];
         let row = (y + 1) * pw + 1;
-        for (d, s) in dst[row..row + w].iter_mut().zip(src) {
-            let k = s.grey() ^ mask;
-            *d = K::set(k - u32::from(k > skip));
+        let dst = &mut dst[row..row + w];
+        if skip == NONE {
+            for (d, s) in dst.iter_mut().zip(src) {
+                *d = K::set(s.grey() ^ mask);
+            }
+        } else {
+            for (d, s) in dst.iter_mut().zip(src) {
+                let k = s.grey() ^ mask;
+                *d = K::set(k - u32::from(k > skip));
+            }
         }
     }
 }
