@@ -177,8 +177,8 @@ const BORDER: u32 = VISITED | (1 << 30);
 /// Which buffer of [`Keys`] holds the padded keys.
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Default)]
 enum KeyKind {
-    /// `u8` keys for 8-bit images whose key 255 is unused: a visited pixel
-    /// (and the border) is 255, a quarter of the `u32` memory traffic.
+    /// `u8` keys for 8-bit images whose key 255 is unused, or freed by a
+    /// skipped level: a visited pixel (and the border) is 255.
     #[default]
     Byte,
     /// `u16` keys for the other 8-bit images; the visited flag is bit 15.
@@ -187,9 +187,9 @@ enum KeyKind {
     Wide,
 }
 
-/// The padded keys: `u8` for 8-bit images that leave key 255 unused (the
-/// working set of a 1280×720 flood then fits a 2 MB L2 cache), `u16` for the
-/// other 8-bit images, `u32` for 16-bit ones.
+/// The padded keys: `u8` for 8-bit images (half the memory of `u16` keys;
+/// key 255 is freed by skipping an unused level when needed), `u16` for
+/// 8-bit images that use all 256 levels, `u32` for 16-bit ones.
 #[derive(Debug, Clone, Default)]
 struct Keys {
     wide: Vec<u32>,
