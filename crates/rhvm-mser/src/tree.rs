@@ -241,80 +241,43 @@ trait Key: Copy + Send + Sync + 'static {
     fn pick(k: &mut Keys) -> &mut Vec<Self>;
 }
 
-impl Key for u8 {
-    const BORDER: u32 = 255;
-    const SUMMARY: bool = false;
-    const LEVEL_MASK: usize = 255;
-    #[inline]
-    fn get(self) -> u32 {
-        u32::from(self)
-    }
-    #[inline]
-    fn set(v: u32) -> Self {
-        v as u8
-    }
-    #[inline]
-    fn free(k: u32) -> bool {
-        k != 255
-    }
-    #[inline]
-    fn mark(_: u32) -> u32 {
-        255
-    }
-    fn pick(k: &mut Keys) -> &mut Vec<Self> {
-        &mut k.byte
-    }
+/// One [`Key`] impl: the buffer of [`Keys`] it lives in, its border key,
+/// summary flag and level mask, and its visited test and mark.
+macro_rules! key_impl {
+    ($t:ty, $field:ident, $border:expr, $summary:expr, $levels:expr, |$k:ident| $free:expr, $mark:expr) => {
+        impl Key for $t {
+            const BORDER: u32 = $border;
+            const SUMMARY: bool = $summary;
+            const LEVEL_MASK: usize = $levels;
+            #[inline]
+            fn get(self) -> u32 {
+                u32::from(self)
+            }
+            #[inline]
+            fn set(v: u32) -> Self {
+                v as $t
+            }
+            #[inline]
+            fn free($k: u32) -> bool {
+                $free
+            }
+            #[inline]
+            fn mark($k: u32) -> u32 {
+                $mark
+            }
+            fn pick(k: &mut Keys) -> &mut Vec<Self> {
+                &mut k.$field
+            }
+        }
+    };
 }
 
-impl Key for u16 {
-    const BORDER: u32 = (1 << 15) | (1 << 14);
-    const SUMMARY: bool = false;
-    const LEVEL_MASK: usize = 255;
-    #[inline]
-    fn get(self) -> u32 {
-        u32::from(self)
-    }
-    #[inline]
-    fn set(v: u32) -> Self {
-        v as u16
-    }
-    #[inline]
-    fn free(k: u32) -> bool {
-        k & (1 << 15) == 0
-    }
-    #[inline]
-    fn mark(k: u32) -> u32 {
-        k | (1 << 15)
-    }
-    fn pick(k: &mut Keys) -> &mut Vec<Self> {
-        &mut k.narrow
-    }
-}
-
-impl Key for u32 {
-    const BORDER: u32 = BORDER;
-    const SUMMARY: bool = true;
-    const LEVEL_MASK: usize = 65535;
-    #[inline]
-    fn get(self) -> u32 {
-        self
-    }
-    #[inline]
-    fn set(v: u32) -> Self {
-        v
-    }
-    #[inline]
-    fn free(k: u32) -> bool {
-        k & VISITED == 0
-    }
-    #[inline]
-    fn mark(k: u32) -> u32 {
-        k | VISITED
-    }
-    fn pick(k: &mut Keys) -> &mut Vec<Self> {
-        &mut k.wide
-    }
-}
+// u8: 255 is the visited mark (and the border); levels up to 254
+key_impl!(u8, byte, 255, false, 255, |k| k != 255, k | 255);
+// u16: bit 15 is the visited flag; levels up to 255
+key_impl!(u16, narrow, (1 << 15) | (1 << 14), false, 255, |k| k & (1 << 15) == 0, k | (1 << 15));
+// u32: bit 31 is the visited flag; levels up to 65535
+key_impl!(u32, wide, BORDER, true, 65535, |k| k & VISITED == 0, k | VISITED);
 
 /// Largest image side (coordinates are kept as `u16`).
 pub const MAX_SIDE: u32 = 65535;
@@ -465,7 +428,7 @@ pub struct ComponentTree {
     /// taken out (the keys above it are one lower during the flood, and the
     /// nodes' levels are put back after it); [`NONE`] otherwise.
     skip: u32,
-    /// Padded keys, [`BORDER`] on the border, [`VISITED`] set on flooded pixels.
+    /// Padded keys, `Key::BORDER` on the border, flooded pixels marked (`Key::mark`).
     keys: Keys,
     start: Vec<u32>,
     top: Vec<u32>,
@@ -795,7 +758,7 @@ impl ComponentTree {
                     {
                         let n = cur.wrapping_add(offs[$e]);
                         let nk = keys[n].get();
-                        // a visited pixel's key has bit 31 set: never below cur_key
+                        // a visited pixel's key (marked) is never below cur_key
                         if nk < cur_key {
                             // descend: open a component at the lower key
                             keys[n] = K::set(K::mark(nk));
