@@ -34,6 +34,7 @@
 //! # Ok::<(), rhvm_mser::MserError>(())
 //! ```
 
+mod arch;
 mod error;
 mod filter;
 mod mser;

@@ -2,6 +2,7 @@
 //! flooding of Nistér & Stewénius (2008), with region features accumulated
 //! while the tree is built.
 
+use crate::arch::Arch;
 use crate::error::MserError;
 use image::{ImageBuffer, Luma};
 use serde::{Deserialize, Serialize};
@@ -453,6 +454,9 @@ pub struct ComponentTree {
     /// Tests: build 8-bit images with `u16` keys even where `u8` keys fit.
     #[cfg(test)]
     force_narrow: bool,
+    /// Tests: run the baseline code even on a CPU with x86-64-v3.
+    #[cfg(test)]
+    force_baseline: bool,
 }
 
 impl ComponentTree {
@@ -520,32 +524,38 @@ impl ComponentTree {
         {
             return Err(MserError::RoiOutside { x: roi.x, y: roi.y, w: roi.width, h: roi.height, width, height });
         }
-        self.prepare(data, width as usize, roi, polarity, mode);
-        match (self.keys.kind, mode) {
-            (KeyKind::Byte, Build::Full) => self.flood::<u8, true, true>(),
-            (KeyKind::Byte, Build::Labels) => self.flood::<u8, false, true>(),
-            (KeyKind::Byte, Build::Areas) => self.flood::<u8, false, false>(),
-            (KeyKind::Narrow, Build::Full) => self.flood::<u16, true, true>(),
-            (KeyKind::Narrow, Build::Labels) => self.flood::<u16, false, true>(),
-            (KeyKind::Narrow, Build::Areas) => self.flood::<u16, false, false>(),
-            (KeyKind::Wide, Build::Full) => self.flood::<u32, true, true>(),
-            (KeyKind::Wide, Build::Labels) => self.flood::<u32, false, true>(),
-            (KeyKind::Wide, Build::Areas) => self.flood::<u32, false, false>(),
-        }
-        self.unskip_levels();
-        // `u8` keys lost their levels to the visited marks; the on-demand
-        // floods of the public and the detector's trees read them (the area
-        // filters' trees do not: their keys are rewritten or dropped). An
-        // image with key 255 has its keys restored as `u16`.
-        if self.keys.kind == KeyKind::Byte && mode != Build::Labels {
-            let (pw, mask) = (self.pw, self.key_mask);
-            if self.skip == NONE {
-                copy_keys(data, width as usize, roi, pw, mask, NONE, &mut self.keys.byte);
-            } else {
-                self.set_layout(pw, roi.height as usize + 2, KeyKind::Narrow);
-                copy_keys(data, width as usize, roi, pw, mask, NONE, &mut self.keys.narrow);
-            }
-        }
+        // the flood and the passes around it as x86-64-v3 code where the CPU has it
+        self.arch().run(
+            #[inline(always)]
+            || {
+                self.prepare(data, width as usize, roi, polarity, mode);
+                match (self.keys.kind, mode) {
+                    (KeyKind::Byte, Build::Full) => self.flood::<u8, true, true>(),
+                    (KeyKind::Byte, Build::Labels) => self.flood::<u8, false, true>(),
+                    (KeyKind::Byte, Build::Areas) => self.flood::<u8, false, false>(),
+                    (KeyKind::Narrow, Build::Full) => self.flood::<u16, true, true>(),
+                    (KeyKind::Narrow, Build::Labels) => self.flood::<u16, false, true>(),
+                    (KeyKind::Narrow, Build::Areas) => self.flood::<u16, false, false>(),
+                    (KeyKind::Wide, Build::Full) => self.flood::<u32, true, true>(),
+                    (KeyKind::Wide, Build::Labels) => self.flood::<u32, false, true>(),
+                    (KeyKind::Wide, Build::Areas) => self.flood::<u32, false, false>(),
+                }
+                self.unskip_levels();
+                // `u8` keys lost their levels to the visited marks; the on-demand
+                // floods of the public and the detector's trees read them (the area
+                // filters' trees do not: their keys are rewritten or dropped). An
+                // image with key 255 has its keys restored as `u16`.
+                if self.keys.kind == KeyKind::Byte && mode != Build::Labels {
+                    let (pw, mask) = (self.pw, self.key_mask);
+                    if self.skip == NONE {
+                        copy_keys(data, width as usize, roi, pw, mask, NONE, &mut self.keys.byte);
+                    } else {
+                        self.set_layout(pw, roi.height as usize + 2, KeyKind::Narrow);
+                        copy_keys(data, width as usize, roi, pw, mask, NONE, &mut self.keys.narrow);
+                    }
+                }
+            },
+        );
         self.moments = mode == Build::Full;
         self.labels = mode != Build::Areas;
         Ok(())
@@ -555,6 +565,7 @@ impl ComponentTree {
     /// out the boundary heap. The border (key [`BORDER`]) and `node_of`'s
     /// border are written only when the padded size changes: the flood never
     /// writes them, and every inner pixel is rewritten by each build.
+    #[inline(always)]
     fn prepare<P: Pixel>(&mut self, data: &[P], stride: usize, roi: Rect, polarity: Polarity, mode: Build) {
         let w = roi.width as usize;
         let h = roi.height as usize;
@@ -592,6 +603,7 @@ impl ComponentTree {
     /// unused, or (with `may_skip`) when some other level is unused — that
     /// level is taken out (`skip`) and the histogram moved down over it;
     /// `u16` keys otherwise.
+    #[inline(always)]
     fn byte_keys(&mut self, may_skip: bool) -> KeyKind {
         self.skip = NONE;
         if self.narrow_only() {
@@ -616,6 +628,7 @@ impl ComponentTree {
     }
 
     /// Puts back the nodes' levels of a flood with a skipped level.
+    #[inline(always)]
     fn unskip_levels(&mut self) {
         let skip = self.skip;
         if skip != NONE {
@@ -661,6 +674,7 @@ impl ComponentTree {
 
     /// From the histogram in `start[1..]`: the offsets of the boundary
     /// heap's stacks, and the per-build state cleared.
+    #[inline(always)]
     fn layout_heap(&mut self) {
         let levels = self.pix_max as usize + 1;
         let n = self.width as usize * self.height as usize;
@@ -693,6 +707,7 @@ impl ComponentTree {
     /// The flood of Nistér & Stewénius. With `MOMENTS`, the grey sum,
     /// extremum, bounding box and coordinate moments of every node are
     /// accumulated too (into `mom`, parallel to `nodes`).
+    #[inline(always)]
     fn flood<K: Key, const MOMENTS: bool, const LABELS: bool>(&mut self) {
         let pw = self.pw;
         let offs: [usize; 4] = [1, pw, usize::MAX, pw.wrapping_neg()];
@@ -1339,7 +1354,20 @@ impl ComponentTree {
     /// Area filter: keeps the nodes of area ≥ `min_area` (area opening for
     /// Bright, area closing for Dark).
     pub(crate) fn area_filter_into<P: Pixel>(&mut self, min_area: u32, dst: &mut [P]) -> Result<(), MserError> {
-        self.reconstruct(|t, n| t.nodes[n].area >= min_area, dst)
+        self.arch().run(
+            #[inline(always)]
+            || self.reconstruct(|t, n| t.nodes[n].area >= min_area, dst),
+        )
+    }
+
+    /// The code the builds run (see [`Arch`]).
+    #[inline]
+    fn arch(&self) -> Arch {
+        #[cfg(test)]
+        let baseline = self.force_baseline;
+        #[cfg(not(test))]
+        let baseline = false;
+        Arch::detect(baseline)
     }
 
     /// Area closing then opening in one go: the area filter of this tree
@@ -1356,63 +1384,70 @@ impl ComponentTree {
         if dst.len() != w * h {
             return Err(MserError::BufferSize { len: dst.len(), width: self.width, height: self.height });
         }
-        let mut out = std::mem::take(&mut self.out_level);
-        self.filtered_levels(&mut out, |t, n| t.nodes[n].area >= first_area);
-        let polarity = match self.polarity {
-            Polarity::Bright => Polarity::Dark,
-            Polarity::Dark => Polarity::Bright,
-        };
-        // key' = grey ^ mask' = key ^ mask ^ mask'
-        let flip = self.key_mask ^ (self.pix_max - self.key_mask);
-        self.polarity = polarity;
-        self.key_mask ^= flip;
-        self.start.clear();
-        self.start.resize(self.pix_max as usize + 2, 0);
-        let pw = self.pw;
-        self.skip = NONE;
-        let first = match self.keys.kind {
-            KeyKind::Wide => KeyKind::Wide,
-            _ if self.narrow_only() => KeyKind::Narrow,
-            _ => KeyKind::Byte,
-        };
-        self.set_layout(pw, h + 2, first);
-        let Self { keys, node_of, start, .. } = self;
-        match first {
-            KeyKind::Byte => rekey(&mut keys.byte, node_of, &out, flip, pw, w, h, &mut start[1..]),
-            KeyKind::Narrow => rekey(&mut keys.narrow, node_of, &out, flip, pw, w, h, &mut start[1..]),
-            KeyKind::Wide => rekey(&mut keys.wide, node_of, &out, flip, pw, w, h, &mut start[1..]),
-        }
-        if first == KeyKind::Byte && self.start[256] != 0 {
-            // the filtered image has key 255: a skipped level, or `u16` keys
-            if self.byte_keys(true) == KeyKind::Byte {
-                let skip = self.skip;
-                for y in 1..=h {
-                    for k in &mut self.keys.byte[y * pw + 1..][..w] {
-                        *k -= u8::from(u32::from(*k) > skip);
+        // the passes and the second flood as x86-64-v3 code where the CPU has it
+        self.arch().run(
+            #[inline(always)]
+            || {
+                let mut out = std::mem::take(&mut self.out_level);
+                self.filtered_levels(&mut out, |t, n| t.nodes[n].area >= first_area);
+                let polarity = match self.polarity {
+                    Polarity::Bright => Polarity::Dark,
+                    Polarity::Dark => Polarity::Bright,
+                };
+                // key' = grey ^ mask' = key ^ mask ^ mask'
+                let flip = self.key_mask ^ (self.pix_max - self.key_mask);
+                self.polarity = polarity;
+                self.key_mask ^= flip;
+                self.start.clear();
+                self.start.resize(self.pix_max as usize + 2, 0);
+                let pw = self.pw;
+                self.skip = NONE;
+                let first = match self.keys.kind {
+                    KeyKind::Wide => KeyKind::Wide,
+                    _ if self.narrow_only() => KeyKind::Narrow,
+                    _ => KeyKind::Byte,
+                };
+                self.set_layout(pw, h + 2, first);
+                let Self { keys, node_of, start, .. } = self;
+                match first {
+                    KeyKind::Byte => rekey(&mut keys.byte, node_of, &out, flip, pw, w, h, &mut start[1..]),
+                    KeyKind::Narrow => rekey(&mut keys.narrow, node_of, &out, flip, pw, w, h, &mut start[1..]),
+                    KeyKind::Wide => rekey(&mut keys.wide, node_of, &out, flip, pw, w, h, &mut start[1..]),
+                }
+                if first == KeyKind::Byte && self.start[256] != 0 {
+                    // the filtered image has key 255: a skipped level, or `u16` keys
+                    if self.byte_keys(true) == KeyKind::Byte {
+                        let skip = self.skip;
+                        for y in 1..=h {
+                            for k in &mut self.keys.byte[y * pw + 1..][..w] {
+                                *k -= u8::from(u32::from(*k) > skip);
+                            }
+                        }
+                    } else {
+                        self.start.fill(0);
+                        self.set_layout(pw, h + 2, KeyKind::Narrow);
+                        let Self { keys, node_of, start, .. } = self;
+                        rekey(&mut keys.narrow, node_of, &out, flip, pw, w, h, &mut start[1..]);
                     }
                 }
-            } else {
-                self.start.fill(0);
-                self.set_layout(pw, h + 2, KeyKind::Narrow);
-                let Self { keys, node_of, start, .. } = self;
-                rekey(&mut keys.narrow, node_of, &out, flip, pw, w, h, &mut start[1..]);
-            }
-        }
-        self.out_level = out;
-        self.layout_heap();
-        match self.keys.kind {
-            KeyKind::Byte => self.flood::<u8, false, true>(),
-            KeyKind::Narrow => self.flood::<u16, false, true>(),
-            KeyKind::Wide => self.flood::<u32, false, true>(),
-        }
-        self.unskip_levels();
-        self.moments = false;
-        self.labels = true;
+                self.out_level = out;
+                self.layout_heap();
+                match self.keys.kind {
+                    KeyKind::Byte => self.flood::<u8, false, true>(),
+                    KeyKind::Narrow => self.flood::<u16, false, true>(),
+                    KeyKind::Wide => self.flood::<u32, false, true>(),
+                }
+                self.unskip_levels();
+                self.moments = false;
+                self.labels = true;
+            },
+        );
         self.area_filter_into(second_area, dst)
     }
 
     /// The output level (key space) of every node after removing the nodes
     /// that are not `kept`.
+    #[inline(always)]
     fn filtered_levels(&self, out: &mut Vec<u32>, kept: impl Fn(&Self, usize) -> bool) {
         out.clear();
         out.resize(self.nodes.len(), 0);
@@ -1425,6 +1460,7 @@ impl ComponentTree {
 
     /// Writes the filtered image: nodes with `kept(n)` keep their level,
     /// others take the output level of their parent.
+    #[inline(always)]
     fn reconstruct<P: Pixel>(&mut self, kept: impl Fn(&Self, usize) -> bool, dst: &mut [P]) -> Result<(), MserError> {
         let w = self.width as usize;
         let h = self.height as usize;
@@ -1449,6 +1485,7 @@ impl ComponentTree {
 /// Rewrites the inner keys as `out[node] ^ flip` (a filtered image in the
 /// key space of the other polarity) and counts their histogram.
 #[allow(clippy::too_many_arguments)]
+#[inline(always)]
 fn rekey<K: Key>(
     keys: &mut [K],
     node_of: &[u32],
@@ -1470,6 +1507,7 @@ fn rekey<K: Key>(
 }
 
 /// Counts the histogram of the keys `grey ^ mask` of `roi` into `hist`.
+#[inline(always)]
 fn count_keys<P: Pixel>(data: &[P], stride: usize, roi: Rect, mask: u32, hist: &mut [u32]) {
     let w = roi.width as usize;
     // `hist` has one bin per level and the keys are at most `P::MAX`: the
@@ -1486,6 +1524,7 @@ fn count_keys<P: Pixel>(data: &[P], stride: usize, roi: Rect, mask: u32, hist: &
 /// Copies the keys `grey ^ mask` of `roi` into the inner pixels of the
 /// padded buffer `dst` (a loop that vectorises), one lower above the
 /// skipped level `skip` ([`NONE`]: none).
+#[inline(always)]
 fn copy_keys<P: Pixel, K: Key>(data: &[P], stride: usize, roi: Rect, pw: usize, mask: u32, skip: u32, dst: &mut [K]) {
     let w = roi.width as usize;
     for y in 0..roi.height as usize {
@@ -1647,8 +1686,9 @@ mod tests {
     proptest! {
         #![proptest_config(ProptestConfig { cases: 300, ..ProptestConfig::default() })]
 
-        /// The `u8` keys (8-bit images without key 255) give the tree, the
-        /// features, the pixel sets and the area filters of the `u16` keys.
+        /// The `u8` keys (8-bit images without key 255, or with a skipped
+        /// level) give the tree, the features, the pixel sets and the area
+        /// filters of the `u16` keys, with the x86-64-v3 code and without.
         #[test]
         fn byte_keys_equal_narrow_keys(
             (w, h, v) in (1u32..12, 1u32..12).prop_flat_map(|(w, h)| {
@@ -1657,8 +1697,11 @@ mod tests {
             lambda in 1u32..20,
         ) {
             let img = grey_image(w, h, &v);
-            for pol in [Polarity::Bright, Polarity::Dark] {
-                let (mut a, mut b) = (ComponentTree::new(), ComponentTree { force_narrow: true, ..ComponentTree::default() });
+            // the x86-64-v3 code and the baseline code (see `Arch`) crossed with
+            // the two key types: u8 keys on one, u16 keys on the other
+            for (pol, baseline) in [(Polarity::Bright, false), (Polarity::Dark, false), (Polarity::Bright, true), (Polarity::Dark, true)] {
+                let mut a = ComponentTree { force_baseline: baseline, ..ComponentTree::default() };
+                let mut b = ComponentTree { force_narrow: true, force_baseline: !baseline, ..ComponentTree::default() };
                 a.build(&img, pol).unwrap();
                 b.build(&img, pol).unwrap();
                 let unused = !img.as_raw().contains(&if pol == Polarity::Bright { 0 } else { 255 });
