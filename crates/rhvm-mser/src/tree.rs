@@ -605,7 +605,7 @@ impl ComponentTree {
     /// `u16` keys otherwise.
     #[inline(always)]
     fn byte_keys(&mut self, may_skip: bool) -> KeyKind {
-        self.skip = NONE;
+        debug_assert_eq!(self.skip, NONE, "the callers reset the skipped level");
         if self.narrow_only() {
             return KeyKind::Narrow;
         }
@@ -633,7 +633,7 @@ impl ComponentTree {
         let skip = self.skip;
         if skip != NONE {
             for n in &mut self.nodes {
-                n.level += u32::from(n.level >= skip);
+                n.level = unskipped(n.level, skip);
             }
         }
     }
@@ -1420,7 +1420,7 @@ impl ComponentTree {
                         let skip = self.skip;
                         for y in 1..=h {
                             for k in &mut self.keys.byte[y * pw + 1..][..w] {
-                                *k -= u8::from(u32::from(*k) > skip);
+                                *k = skipped(u32::from(*k), skip) as u8;
                             }
                         }
                     } else {
@@ -1537,11 +1537,23 @@ fn copy_keys<P: Pixel, K: Key>(data: &[P], stride: usize, roi: Rect, pw: usize, 
             }
         } else {
             for (d, s) in dst.iter_mut().zip(src) {
-                let k = s.grey() ^ mask;
-                *d = K::set(k - u32::from(k > skip));
+                *d = K::set(skipped(s.grey() ^ mask, skip));
             }
         }
     }
+}
+
+/// Key `k` with level `skip` taken out: one lower above it (`skip` is
+/// unused, so no key equals it).
+#[inline(always)]
+fn skipped(k: u32, skip: u32) -> u32 {
+    k - u32::from(k > skip)
+}
+
+/// The inverse of [`skipped`]: a level of the flood back to its key.
+#[inline(always)]
+fn unskipped(l: u32, skip: u32) -> u32 {
+    l + u32::from(l >= skip)
 }
 
 /// Refills `v` with `len` copies of `x`.
